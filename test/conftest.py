@@ -1,6 +1,5 @@
 """Test set-up: the repository root on sys.path; DDS on loopback; a ROS domain per test."""
 
-import itertools
 import os
 import sys
 from pathlib import Path
@@ -18,12 +17,39 @@ if os.environ.get("SSMR_IMPORT_ROOT"):
         ssmr_sim.plant.__file__
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-_domains = itertools.count()
+_DOMAIN_DIR = Path(os.environ.get("SSMR_DOMAIN_LOCKS", "/tmp/ssmr_ros_domains"))
+_held: dict = {}  # domain -> its lock file, held by this process
 
 
 def unique_domain_id() -> int:
-    """A ROS_DOMAIN_ID for one test: different across tests and across parallel pytest runs."""
-    return 1 + (os.getpid() * 7 + next(_domains)) % 99  # 1-99; benchmarks use 100-232
+    """A ROS_DOMAIN_ID that no other process on this machine holds: tests 1-99.
+
+    Every id is a lock file (``flock``), held until :func:`release_domain` or the end of the process, so two
+    pytest runs side by side (two checkouts, CI beside a developer) never share a domain
+    and never see each other's nodes. Benchmarks use 100-232.
+    """
+    import fcntl
+
+    _DOMAIN_DIR.mkdir(parents=True, exist_ok=True)
+    start = os.getpid() * 7
+    for k in range(99):
+        domain = 1 + (start + k) % 99
+        f = open(_DOMAIN_DIR / f"{domain}.lock", "w")  # noqa: SIM115
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _held[domain] = f
+        return domain
+    raise RuntimeError(f"all ROS domains 1-99 are held by other processes ({_DOMAIN_DIR})")
+
+
+def release_domain(domain: int) -> None:
+    """Give ``domain`` back (its test has ended every process it started)."""
+    f = _held.pop(domain, None)
+    if f is not None:
+        f.close()
 
 
 @pytest.fixture
@@ -33,10 +59,11 @@ def ros_env(monkeypatch):
     Also set in this process (rclpy reads it at init), and returned as a dict for
     subprocess.Popen(env=...).
     """
-    domain = str(unique_domain_id())
-    monkeypatch.setenv("ROS_DOMAIN_ID", domain)
+    domain = unique_domain_id()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env["PYTHONUNBUFFERED"] = "1"
-    return env
+    yield env
+    release_domain(domain)
