@@ -15,6 +15,7 @@ import numpy as np
 
 from ssmr_control.params import position_bound
 
+REST_WINDOW = 5.0  # s: the end of a run over which "at rest" is judged
 ICR_OMEGA_MIN = 0.05  # rad/s: below this x_ICR = -v_y/omega is meaningless
 _ICR_TOL = 1e-6  # m: an axle that sticks has x_ICR on the bound up to rounding
 
@@ -82,12 +83,27 @@ def compute_metrics(
     def mx(x):
         return float(np.max(np.abs(x))) if len(x) else None
 
+    def mean_abs(x):
+        return float(np.mean(np.abs(x))) if len(x) else None
+
+    head_settle = settle_time(run.t, head_err, epsilon[0])
+    pos_settle = settle_time(run.t, pos_err, bound)
+    rest = run.cmd_t >= run.cmd_t[-1] - REST_WINDOW if len(run.cmd_t) else run.cmd_t > 0
     return {
         "final_heading_error": float(head_err[-1]),
         "final_position_error": float(pos_err[-1]),
-        "heading_settle_time": settle_time(run.t, head_err, epsilon[0]),
-        "position_settle_time": settle_time(run.t, pos_err, bound),
+        "heading_settle_time": head_settle,
+        "position_settle_time": pos_settle,
+        # Both bounds held from here on (None: one of them never settles).
+        "settle_time": None if head_settle is None or pos_settle is None else max(
+            head_settle, pos_settle),
         "position_bound": bound,
+        "start_distance": float(pos_err[0]),
+        "max_distance": float(np.max(pos_err)),  # farthest from the goal
+        "path_length": float(np.sum(np.hypot(np.diff(run.X), np.diff(run.Y)))),
+        # The commands over the last REST_WINDOW s: ~0 for a robot that rests at its goal.
+        "rest_mean_abs_vx": mean_abs(run.cmd_v_x[rest]),
+        "rest_mean_abs_omega": mean_abs(run.cmd_omega[rest]),
         "max_abs_vx_omega": mx(vxw),
         "max_abs_vx": mx(run.cmd_v_x),
         "max_abs_omega": mx(run.cmd_omega),

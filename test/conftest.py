@@ -24,9 +24,9 @@ _held: dict = {}  # domain -> its lock file, held by this process
 def unique_domain_id() -> int:
     """A ROS_DOMAIN_ID that no other process on this machine holds: tests 1-99.
 
-    Every id is a lock file (``flock``), held until :func:`release_domain` or the end of the process, so two
-    pytest runs side by side (two checkouts, CI beside a developer) never share a domain
-    and never see each other's nodes. Benchmarks use 100-232.
+    Every id is a lock file (``flock``), held until :func:`release_domain` or the end of
+    the process, so two pytest runs side by side (two checkouts, CI beside a developer)
+    never share a domain and never see each other's nodes. Benchmarks use 100-232.
     """
     import fcntl
 
