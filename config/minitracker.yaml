@@ -19,6 +19,11 @@ ssmr_controller:
     discretization: sampled      # the sampled-data law, for 50-100 Hz odometry
     z3_bandwidth: 10.0           # 1/s, = 2 k2: odometry noise and the command delay no longer
                                  # drive the oscillator (see README, "At real-robot rates")
+    psi0_from_error: true
+    z3_deadband: 0.004
+    initial_rotation_tolerance: 0.1
+    goal_tolerance: [0.005, 0.005]
+    reengage_tolerance: [0.03, 0.05]
 ssmr_sim:
   ros__parameters:
     initial_pose: [0.0, 1.0, 0.0]

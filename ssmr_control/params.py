@@ -21,7 +21,7 @@ CONTROLLER_SPEC = Spec([
     Param("k2", 5.0, "k2 of (33) (1/s)", **_POS),
     Param("epsilon", [0.05, 0.05, 0.05], "[eps1, eps2, eps3]: limits of psi_i (44) and eps3 of (33)",
           length=3, **_POS),
-    Param("psi0", [math.pi / 2, 2.0], "[psi10, psi20]: initial excess of psi_i (44)",
+    Param("psi0", [math.pi / 2, 2.0], "[psi10, psi20]: initial excess of psi_i (44); with psi0_from_error: [heading swing of a sweep (rad), largest psi2 of a sweep (m)]",
           length=2, **_POS),
     Param("alpha", [2.0, 2.0], "[alpha1, alpha2]: decay rates of psi_i (44) (1/s)",
           length=2, **_POS),
@@ -37,6 +37,22 @@ CONTROLLER_SPEC = Spec([
     Param("z3_bandwidth", 0.0, "sampled law: cap on the z3 loop gain k2 + rho^2/(rho|z3| + eps3)"
           " (1/s); a finite cap keeps odometry noise and delay from driving the oscillator,"
           " 0 = none (the exact discretisation of (37))", lo=0.0),
+    # Extensions of the paper's law, all off by default (see ssmr_control/stabilizer.py).
+    Param("psi0_from_error", False, "at each (re)start, fit xi0 and the amplitudes psi_i(0) to"
+          " the error, with psi0 as the shape [rad, m] of the ellipse, instead of the fixed xi0 and"
+          " psi0 (no start transient; false = the paper)"),
+    Param("z3_deadband", 0.0, "half-width of a dead band on z3 (m): inside it the z3 loop (33)"
+          " leaves the oscillator alone, so odometry noise does not drive it; 0 = none",
+          lo=0.0, hi=1.0),
+    Param("initial_rotation_tolerance", 0.0, "rotate in place to face the goal (or to put it"
+          " straight behind) first when its bearing is farther off than this (rad) and it is"
+          " farther than reengage_tolerance[0]; 0 = off", lo=0.0, hi=math.pi),
+    Param("goal_tolerance", [0.0, 0.0], "[xy (m), yaw (rad)]: hold (command zero) once the"
+          " pose is this close to the goal; [0, 0] = never hold (the paper)",
+          length=2, lo=0.0, hi=10.0),
+    Param("reengage_tolerance", [0.0, 0.0], "[xy (m), yaw (rad)]: leave the hold and restart"
+          " when the pose is pushed farther than this from the goal; each > goal_tolerance when"
+          " holding is on", length=2, lo=0.0, hi=10.0),
     # Node-level parameters (the shell): ignored by the pure core.
     Param("stamped", False, "publish geometry_msgs/TwistStamped instead of Twist",
           read_only=True),
@@ -66,6 +82,16 @@ class ControllerParams:
     omega_max: float = 0.0
     discretization: str = "continuous"
     z3_bandwidth: float = 0.0
+    psi0_from_error: bool = False
+    z3_deadband: float = 0.0
+    initial_rotation_tolerance: float = 0.0
+    goal_tolerance: tuple[float, float] = (0.0, 0.0)
+    reengage_tolerance: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def holds(self) -> bool:
+        """A goal hold is configured (goal_tolerance not [0, 0])."""
+        return self.goal_tolerance[0] > 0.0 or self.goal_tolerance[1] > 0.0
 
     def __post_init__(self) -> None:
         check_fields(self, CONTROLLER_SPEC)
@@ -107,6 +133,16 @@ def check_consistency(p: ControllerParams) -> None:
     n = math.hypot(*p.xi0)
     if abs(n - 1.0) > 1e-6:
         raise ParameterError("xi0", f"must be a unit vector, |xi0| = 1 (got |xi0| = {n:.6g})")
+    if p.holds:
+        for i, what in enumerate(("xy", "yaw")):
+            if not p.reengage_tolerance[i] > p.goal_tolerance[i]:
+                raise ParameterError(
+                    "reengage_tolerance",
+                    f"reengage_tolerance[{i}] ({what}) must be > goal_tolerance[{i}] ="
+                    f" {p.goal_tolerance[i]:g} when holding is on (got"
+                    f" {p.reengage_tolerance[i]:g})")
+    if p.psi0_from_error:
+        return  # psi0 is then a shape, fitted to the error at each start
     for i in range(2):
         if p.psi0[i] <= p.epsilon[i]:
             raise ParameterError(

@@ -68,17 +68,25 @@ def _z3_next(phi: float, h: float, xi1: float, xi2: float, psi1n: float, psi2n: 
     return x3n - xd1 * x2n + xd2 * x1n, v_x, turn / h
 
 
-def _solve(h: float, p: ControllerParams, tau: float, xi1: float, xi2: float, x1: float,
-           x2: float, w: float, z1: float, z2: float, z3: float) -> Plan | None:
-    """The plan ``(v_x, omega, phi, z3 residual)`` for a step ``h`` of scaled time, or None."""
+def _solve(h: float, p: ControllerParams, tau: float, g0: tuple[float, float], xi1: float,
+           xi2: float, x1: float, x2: float, w: float, z1: float, z2: float,
+           z3: float) -> Plan | None:
+    """The plan ``(v_x, omega, phi, z3 residual)`` for a step ``h`` of scaled time, or None.
+
+    ``g0``: ``psi_i(0) - eps_i`` of the current start (44).
+    """
     e1, e2, e3 = p.epsilon
-    psi1n = p.psi0[0] * math.exp(-p.alpha[0] * (tau + h)) + e1
-    psi2n = p.psi0[1] * math.exp(-p.alpha[1] * (tau + h)) + e2
+    psi1n = g0[0] * math.exp(-p.alpha[0] * (tau + h)) + e1
+    psi2n = g0[1] * math.exp(-p.alpha[1] * (tau + h)) + e2
     decay = math.exp(-p.k1 * h)
     g = p.k2 + p.rho * p.rho / (p.rho * abs(z3) + e3)
     if p.z3_bandwidth > 0.0:
         g = min(g, p.z3_bandwidth)
-    target = math.exp(-g * h) * z3
+    db = p.z3_deadband
+    if db == 0.0:
+        target = math.exp(-g * h) * z3
+    else:  # only the part outside the dead band decays
+        target = z3 - (1.0 - math.exp(-g * h)) * math.copysign(max(abs(z3) - db, 0.0), z3)
 
     def resid(phi: float) -> tuple[float, Step] | None:
         r = _z3_next(phi, h, xi1, xi2, psi1n, psi2n, decay, x1, x2, w, z1, z2)
@@ -139,9 +147,9 @@ def _solve(h: float, p: ControllerParams, tau: float, xi1: float, xi2: float, x1
     return v_x, omega, phi, f
 
 
-def plan_sampled(p: ControllerParams, out: Output, tau: float, xi1: float, xi2: float,
-                 x1: float, x2: float, w: float, z1: float, z2: float, z3: float,
-                 T: float) -> tuple[float, float]:
+def plan_sampled(p: ControllerParams, out: Output, tau: float, g0: tuple[float, float],
+                 xi1: float, xi2: float, x1: float, x2: float, w: float, z1: float, z2: float,
+                 z3: float, T: float) -> tuple[float, float]:
     """Fill ``out`` with the sampled-data command; returns ``(h, phi)`` to advance by."""
 
     def fits(plan: Plan | None, h: float) -> bool:
@@ -161,7 +169,7 @@ def plan_sampled(p: ControllerParams, out: Output, tau: float, xi1: float, xi2: 
         return not (p.omega_max > 0.0 and abs(om) > p.omega_max)
 
     h = T
-    plan = _solve(h, p, tau, xi1, xi2, x1, x2, w, z1, z2, z3)
+    plan = _solve(h, p, tau, g0, xi1, xi2, x1, x2, w, z1, z2, z3)
     if not fits(plan, h):
         # The command grows with h: bisect (in log h) for the largest step that fits.
         lo, hi = 0.0, math.log(T)
@@ -170,14 +178,14 @@ def plan_sampled(p: ControllerParams, out: Output, tau: float, xi1: float, xi2: 
         for _ in range(18):
             mid = 0.5 * (lo + hi)
             hm = math.exp(mid)
-            pm = _solve(hm, p, tau, xi1, xi2, x1, x2, w, z1, z2, z3)
+            pm = _solve(hm, p, tau, g0, xi1, xi2, x1, x2, w, z1, z2, z3)
             if pm is not None and fits(pm, hm):
                 lo, ok = mid, (hm, pm)
             else:
                 hi = mid
         if ok is None:
             h = math.exp(lo)
-            plan = _solve(h, p, tau, xi1, xi2, x1, x2, w, z1, z2, z3) or (0.0, 0.0, 0.0, 0.0)
+            plan = _solve(h, p, tau, g0, xi1, xi2, x1, x2, w, z1, z2, z3) or (0.0, 0.0, 0.0, 0.0)
         else:
             h, plan = ok
     assert plan is not None  # fits(plan) held, which None never does

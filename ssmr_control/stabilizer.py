@@ -58,14 +58,41 @@ class Output:
     tau_s: float = 0.0  # (49) (s)
     theta_err: float = 0.0  # unwrapped theta~ (rad)
     z3_residual: float = 0.0  # sampled law: z3(+) minus its target (0: met exactly)
+    mode: int = 0  # TRACKING, HOLDING or ALIGNING
 
     @property
     def saturated(self) -> bool:
         return self.kappa < 1.0
 
 
+TRACKING = 0  #: the law (21)-(33) drives the robot to the goal
+HOLDING = 1  #: inside goal_tolerance: zero command until pushed out of reengage_tolerance
+ALIGNING = 2  #: the law turns the robot in place to face the goal (initial rotation)
+APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
+MODE_NAMES = ("tracking", "holding", "aligning", "approaching")
+
+
 class Stabilizer:
-    """Sampled practical stabilizer: (21)-(23), (28)-(29), (32)-(33), (44), (47)-(52)."""
+    """Sampled practical stabilizer: (21)-(23), (28)-(29), (32)-(33), (44), (47)-(52).
+
+    Extensions, each off by default (the paper's law then runs unchanged, bit for bit):
+
+    * ``psi0_from_error``: at each (re)start ``xi0`` and ``psi_i(0)`` are fitted to the
+      error: ``Psi(0) xi(0) = x*(0)`` (``z*(0) = 0``: the robot does not first drive
+      ``psi20`` just to meet the oscillator), with room for the sweep that ``x3`` needs,
+      ``psi1 psi2 pi >= |x3|`` (the area rule of the notes: half a cycle sweeps
+      ``psi1 psi2 pi``). ``psi0`` is then ``[swing, reach]``: the heading swing (rad) of a
+      sweep and the largest ``psi2`` (m) a sweep may take. Large errors are better left to
+      the initial rotation.
+    * ``initial_rotation_tolerance``: when the goal's bearing is farther off than this (and the
+      goal farther than the re-engage radius), the law first runs with a goal at the current
+      position, facing the goal (or facing away from it, whichever turns less): a pure
+      rotation. The chained form moves a heading change far from the goal along an arc around
+      it; turned first, the rest is a drive and a final turn.
+    * ``z3_deadband``: the z3 loop (33) acts on ``z3`` outside ``[-d, d]`` only.
+    * ``goal_tolerance`` / ``reengage_tolerance``: a goal checker with hysteresis. Inside the
+      first, the command is zero (holding); pushed outside the second, the law restarts.
+    """
 
     def __init__(self, params: ControllerParams) -> None:
         self.params = params
@@ -75,12 +102,18 @@ class Stabilizer:
     # -- state ---------------------------------------------------------------------------
     def reset(self) -> None:
         """Restart the oscillator and the gain schedule (a new goal, a stop, a time jump)."""
-        self.xi1, self.xi2 = self.params.xi0
+        p = self.params
+        self.xi1, self.xi2 = p.xi0
         self.tau_s = 0.0
         self._theta_err: float | None = None
         self._theta_prev = 0.0
         self._phase = 0.0  # phase of xi to advance per second of real time (kappa u_omega)
         self._dtau = 1.0  # kappa: scaled time per second of real time
+        self._g0 = p.psi0  # psi_i(0) - eps_i of this start (44)
+        self._goal = p.goal  # the goal the law runs to (the initial rotation has its own)
+        self.mode = TRACKING
+        # Fitted at the first sample after the restart (it needs the pose).
+        self._fresh = p.psi0_from_error or p.initial_rotation_tolerance > 0.0
 
     def set_params(self, params: ControllerParams) -> None:
         """Change gains or limits on the fly; a new goal also restarts (see :meth:`reset`)."""
@@ -98,7 +131,99 @@ class Stabilizer:
         call: copy what you keep.
         """
         p = self.params
-        gx, gy, gth = p.goal
+        if p.holds:
+            gx, gy, gth = p.goal
+            dist = math.hypot(X - gx, Y - gy)
+            yaw = abs(wrap(theta - gth))
+            if self.mode == HOLDING:
+                if dist <= p.reengage_tolerance[0] and yaw <= p.reengage_tolerance[1]:
+                    return self._hold()
+                self.reset()  # pushed out: start again from here
+            elif dist <= p.goal_tolerance[0] and yaw <= p.goal_tolerance[1]:
+                self.mode = HOLDING
+                return self._hold()
+        if self._fresh:
+            self._start(X, Y, theta)
+        elif self.mode == ALIGNING:
+            if abs(wrap(theta - self._goal[2])) <= 0.5 * p.initial_rotation_tolerance:
+                # Facing the goal: drive to it, still facing it.
+                self.mode = APPROACHING
+                self._goal = (p.goal[0], p.goal[1], self._goal[2])
+                self._fit(X, Y, theta)
+        elif self.mode == APPROACHING:
+            gx, gy, _ = p.goal
+            if math.hypot(X - gx, Y - gy) <= self._approach_radius():
+                self.mode = TRACKING  # there: the law to the goal, heading and all
+                self._goal = p.goal
+                self._fit(X, Y, theta)
+        return self._law(X, Y, theta, period)
+
+    def _approach_radius(self) -> float:
+        p = self.params
+        return max(p.reengage_tolerance[0], 2.0 * p.epsilon[1])
+
+    def _hold(self) -> Output:
+        out = self.out
+        out.v_x = out.omega = out.v_x_nominal = out.omega_nominal = out.s = 0.0
+        out.kappa = 1.0
+        out.u_omega = 0.0
+        out.mode = HOLDING
+        self._dtau = self._phase = 0.0
+        return out
+
+    def _start(self, X: float, Y: float, theta: float) -> None:
+        """First sample after a restart: the initial rotation if due, the oscillator fit."""
+        p = self.params
+        self._fresh = False
+        self.mode = TRACKING
+        self._goal = p.goal
+        tol = p.initial_rotation_tolerance
+        if tol > 0.0:
+            gx, gy, _ = p.goal
+            if math.hypot(gx - X, gy - Y) > self._approach_radius():
+                bearing = wrap(math.atan2(gy - Y, gx - X) - theta)
+                turn = bearing if abs(bearing) <= 0.5 * math.pi else wrap(bearing + math.pi)
+                if abs(turn) > tol:
+                    self.mode = ALIGNING
+                    self._goal = (X, Y, theta + turn)
+        if p.psi0_from_error:
+            self._fit(X, Y, theta)
+
+    def _fit(self, X: float, Y: float, theta: float) -> None:
+        """``xi0`` and ``psi_i(0)`` from the error to ``self._goal`` (``psi0_from_error``)."""
+        p = self.params
+        gx, gy, gth = self._goal
+        self.tau_s = 0.0
+        self._theta_err = None
+        if not p.psi0_from_error:
+            return
+        x1 = wrap(theta - gth)
+        c, s_ = math.cos(theta), math.sin(theta)
+        ex, ey = X - gx, Y - gy
+        x2 = c * ex + s_ * ey
+        x3 = -x1 * x2 + 2.0 * (s_ * ex - c * ey)
+        swing, reach = p.psi0
+        e1, e2, _ = p.epsilon
+        # The heading swing of a sweep when x3 needs one, else just what x1 needs; psi2 so
+        # that half a cycle sweeps x3 (psi1 psi2 pi = |x3|), within reach, or x2 needs.
+        psi1 = max(abs(x1), swing) if abs(x3) > p.z3_deadband else abs(x1)
+        psi1 = max(psi1, e1)
+        psi2 = max(abs(x2), min(abs(x3) / (math.pi * psi1), reach), e2)
+        n = math.hypot(x1 / psi1, x2 / psi2)
+        if n > 1.0:  # x* outside that ellipse: grow it to pass through x*
+            psi1 *= n
+            psi2 *= n
+            n = 1.0
+        if n > 1e-9:  # the point of the ellipse in x*'s direction: z*(0) = 0 when n = 1
+            self.xi1, self.xi2 = x1 / (psi1 * n), x2 / (psi2 * n)
+        else:
+            self.xi1, self.xi2 = p.xi0
+        self._g0 = (psi1 - e1, psi2 - e2)
+
+    def _law(self, X: float, Y: float, theta: float, period: float | None) -> Output:
+        """(21)-(33), (44), (47)-(52) at the current state, toward ``self._goal``."""
+        p = self.params
+        gx, gy, gth = self._goal
         # theta~ is kept continuous across the +-pi cut of the measured heading.
         if self._theta_err is None:
             th_err = wrap(theta - gth)
@@ -119,8 +244,9 @@ class Stabilizer:
         tau = self.tau_s
         e1, e2, e3 = p.epsilon
         a1, a2 = p.alpha
-        g1 = p.psi0[0] * math.exp(-a1 * tau)
-        g2 = p.psi0[1] * math.exp(-a2 * tau)
+        g10, g20 = self._g0
+        g1 = g10 * math.exp(-a1 * tau)
+        g2 = g20 * math.exp(-a2 * tau)
         psi1 = g1 + e1  # (44)
         psi2 = g2 + e2
         dpsi1 = -a1 * g1  # d psi / d tau_s
@@ -136,7 +262,8 @@ class Stabilizer:
 
         out = self.out
         if p.discretization == "sampled" and period is not None and period > 0.0:
-            h, phi = plan_sampled(p, out, tau, xi1, xi2, x1, x2, w, z1, z2, z3, period)
+            h, phi = plan_sampled(p, out, tau, self._g0, xi1, xi2, x1, x2, w, z1, z2, z3,
+                                  period)
             self._dtau = h / period
             self._phase = phi / period
         else:
@@ -145,8 +272,10 @@ class Stabilizer:
             # (33) with xi' Psi J Psi' xi = xi1 xi2 (psi2 psi1' - psi1 psi2') and
             # x*' J x_d* = x2 xd1 - x1 xd2.
             gain = p.k2 + rho * rho / (rho * abs(z3) + e3)
+            db = p.z3_deadband
+            z3_act = z3 if db == 0.0 else math.copysign(max(abs(z3) - db, 0.0), z3)
             u_omega = (
-                gain * z3
+                gain * z3_act
                 + xi1 * xi2 * (psi2 * dpsi1 - psi1 * dpsi2)
                 + 2.0 * k1 * (x2 * xd1 - x1 * xd2)
             ) / (psi1 * psi2 * (xi1 * xi1 + xi2 * xi2))
@@ -177,6 +306,7 @@ class Stabilizer:
         out.xi2 = xi2
         out.tau_s = tau
         out.theta_err = th_err
+        out.mode = self.mode
         return out
 
     def _kappa(self, v_x: float, omega: float) -> tuple[float, float]:

@@ -135,6 +135,14 @@ class RobotDriver:
         """Ground truth now."""
         return self.plant.state
 
+    def push(self, dx: float, dy: float) -> None:
+        """Move the robot by ``(dx, dy)`` in its body frame now (a shove: velocities kept)."""
+        st = self.plant.state
+        c, s = math.cos(st.theta), math.sin(st.theta)
+        st.X += c * dx - s * dy
+        st.Y += s * dx + c * dy
+        self._record()
+
     # -- commands ----------------------------------------------------------------------------
     def command(self, t: float, v_x: float, omega: float) -> None:
         """A command sent at ``t``; it reaches the robot at ``t + cmd_delay`` (in time order)."""

@@ -14,7 +14,12 @@ Row = tuple[float, float, float, float, float, float, float, float, float, float
             float, float, float, float, float, float, float, float, float]
 
 
-def run(stab: Stabilizer, drv: RobotDriver, n: int) -> list[Row]:
+Push = tuple[float, float, float]  # (t, dx, dy): at time t the robot is moved by (dx, dy)
+# in its body frame (a shove, a kidnap), between two odometry messages
+
+
+def run(stab: Stabilizer, drv: RobotDriver, n: int,
+        pushes: tuple[Push, ...] = ()) -> list[Row]:
     """``n`` odometry periods of ``drv``, the controller sampled at each; ``n + 1`` rows.
 
     A row is the ground truth at the odometry time and the sample's output, in the order of
@@ -28,8 +33,12 @@ def run(stab: Stabilizer, drv: RobotDriver, n: int) -> list[Row]:
     plant = drv.plant
     sub = drv.substeps
     dt = drv.dt
+    pending = sorted(pushes)
     for k in range(n + 1):
         t = k * T
+        while pending and pending[0][0] <= t + 1e-9:
+            _, dx, dy = pending.pop(0)
+            drv.push(dx, dy)
         st = drv.state
         if direct:
             out = stab.compute(st.X, st.Y, st.theta, T)

@@ -54,7 +54,8 @@ class Result:
 
 
 def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
-             control_rate: float | None = None) -> Result:
+             control_rate: float | None = None, controller: Any = None,
+             pushes: tuple[closed_loop.Push, ...] = ()) -> Result:
     """Run the closed loop for ``duration`` s, the controller running on each odometry message.
 
     The plant is seen through :class:`ssmr_sim.driver.RobotDriver` with ``sim``'s driver
@@ -63,10 +64,14 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
     ``sim.odom_rate``, and its command goes to the driver. The rows record the ground
     truth at the odometry times (the metrics judge the real robot). With the conditions
     off this is the plain zero-order hold of the plant at the control rate.
+    ``controller``: another controller with the stabilizer's interface (``compute``,
+    ``advance``; :mod:`ssmr_tools.peers`) in its place; ``ctrl`` still sets the metrics.
+    ``pushes``: ``(t, dx, dy)`` shoves of the robot in its body frame (m) at time t (s).
     """
     rate = float(control_rate) if control_rate is not None else sim.odom_rate
     drv = RobotDriver(make_plant(sim), sim, odom_rate=rate)
-    rows = closed_loop.run(Stabilizer(ctrl), drv, int(round(duration * rate)))
+    stab = controller if controller is not None else Stabilizer(ctrl)
+    rows = closed_loop.run(stab, drv, int(round(duration * rate)), pushes)
     res = Result(np.array(rows), {}, ctrl, sim)
     res.metrics = compute_metrics(
         res.run_data(), ctrl.goal, epsilon=ctrl.epsilon, k2=ctrl.k2, gamma=ctrl.gamma,
