@@ -70,6 +70,9 @@ HOLDING = 1  #: inside goal_tolerance: zero command until pushed out of reengage
 ALIGNING = 2  #: the law turns the robot in place to face the goal (initial rotation)
 APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
 MODE_NAMES = ("tracking", "holding", "aligning", "approaching")
+_SPENT = math.log(100.0)  # alpha tau past which the schedule (44) is within 1 % of eps
+_PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
+_HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
 
 
 class Stabilizer:
@@ -111,6 +114,7 @@ class Stabilizer:
         self._dtau = 1.0  # kappa: scaled time per second of real time
         self._g0 = p.psi0  # psi_i(0) - eps_i of this start (44)
         self._goal = p.goal  # the goal the law runs to (the initial rotation has its own)
+        self._outside = 0  # samples in a row with z3 outside twice the dead band
         self.mode = TRACKING
         # Fitted at the first sample after the restart (it needs the pose).
         self._fresh = p.psi0_from_error or p.initial_rotation_tolerance > 0.0
@@ -139,7 +143,11 @@ class Stabilizer:
                 if dist <= p.reengage_tolerance[0] and yaw <= p.reengage_tolerance[1]:
                     return self._hold()
                 self.reset()  # pushed out: start again from here
-            elif dist <= p.goal_tolerance[0] and yaw <= p.goal_tolerance[1]:
+            elif (dist <= p.goal_tolerance[0] and yaw <= p.goal_tolerance[1]
+                  and abs(self.out.v_x) * _HOLD_LEAD <= p.goal_tolerance[0]
+                  and abs(self.out.omega) * _HOLD_LEAD <= p.goal_tolerance[1]):
+                # Inside, and the last command would not carry the robot out of it while it
+                # stops (a pose sampled mid-swing is not a stop).
                 self.mode = HOLDING
                 return self._hold()
         if self._fresh:
@@ -155,6 +163,14 @@ class Stabilizer:
             if math.hypot(X - gx, Y - gy) <= self._approach_radius():
                 self.mode = TRACKING  # there: the law to the goal, heading and all
                 self._goal = p.goal
+                self._fit(X, Y, theta)
+        elif p.psi0_from_error and p.z3_deadband > 0.0 and self.tau_s * min(p.alpha) > _SPENT:
+            # The schedule has run down to eps with z3 still outside its band (the robot slid
+            # or was nudged on the way): sweeping that at amplitude eps would take hundreds of
+            # cycles, so start the oscillator again, sized for what is left, once z3 stays
+            # out (noise alone does not restart it).
+            self._outside = self._outside + 1 if abs(self.out.z3) > 2.0 * p.z3_deadband else 0
+            if self._outside >= _PERSIST:
                 self._fit(X, Y, theta)
         return self._law(X, Y, theta, period)
 
@@ -195,6 +211,7 @@ class Stabilizer:
         gx, gy, gth = self._goal
         self.tau_s = 0.0
         self._theta_err = None
+        self._outside = 0
         if not p.psi0_from_error:
             return
         x1 = wrap(theta - gth)

@@ -72,17 +72,21 @@ class _Peer:
 class TurnDriveTurn(_Peer):
     """Rotate, drive, rotate: the scripted move, with proportional profiles and limits.
 
-    Rotations: ``omega = clip(k_rotate * error, omega_max)`` with at least
-    ``omega_min`` (a skid-steer must overcome its turning friction). Drive: ``v =
-    clip(k_drive * distance, v_max)`` with at least ``v_min``, steering at ``k_heading``
-    toward the goal while farther than ``steer_radius``. It reverses when the goal lies
-    behind (|bearing| > pi/2): the first turn is then the smaller one.
+    Time-optimal profiles with a braking ramp: rotations ``omega = min(omega_max,
+    sqrt(2 a_rotate |error|))`` with at least ``omega_min`` (a skid-steer must overcome its
+    turning friction); the drive ``v = min(v_max, sqrt(2 a_drive d))`` with at least
+    ``v_min``, ``d`` the distance left along the heading, steering at ``k_heading`` toward the
+    goal while farther than ``steer_radius``. It reverses when the goal lies behind
+    (|bearing| > pi/2): the first turn is then the smaller one. A rotation that would
+    overshoot within the command latency ``lead`` (delay plus a period) coasts instead.
     """
 
-    def __init__(self, limits: PeerLimits, k_rotate: float = 6.0, k_drive: float = 2.0,
+    def __init__(self, limits: PeerLimits, a_rotate: float = 10.0, a_drive: float = 0.5,
                  k_heading: float = 4.0, omega_min: float = 0.3, v_min: float = 0.02,
-                 face_tolerance: float = 0.03, steer_radius: float = 0.05) -> None:
-        self.k_rotate, self.k_drive, self.k_heading = k_rotate, k_drive, k_heading
+                 face_tolerance: float = 0.03, steer_radius: float = 0.05,
+                 lead: float = 0.04) -> None:
+        self.a_rotate, self.a_drive, self.k_heading = a_rotate, a_drive, k_heading
+        self.lead = lead
         self.omega_min, self.v_min = omega_min, v_min
         self.face_tolerance, self.steer_radius = face_tolerance, steer_radius
         super().__init__(limits)
@@ -91,10 +95,15 @@ class TurnDriveTurn(_Peer):
         super().reset()
         self.phase = "face"
         self.direction = 1.0
+        self._omega = 0.0  # last rotation command
 
     def _rotate(self, err: float) -> float:
-        w = _clip(self.k_rotate * err, self.lim.omega_max)
-        return math.copysign(max(abs(w), self.omega_min), err)
+        if abs(err) <= self.lead * abs(self._omega):
+            self._omega = 0.0  # it gets there on what is already under way
+            return 0.0
+        w = min(self.lim.omega_max, math.sqrt(2.0 * self.a_rotate * abs(err)))
+        self._omega = math.copysign(max(w, self.omega_min), err)
+        return self._omega
 
     def compute(self, X: float, Y: float, theta: float, period: float | None = None) -> Output:
         lim = self.lim
@@ -107,6 +116,7 @@ class TurnDriveTurn(_Peer):
                 err = bearing if self.direction > 0 else wrap(bearing + math.pi)
                 if abs(err) <= self.face_tolerance:
                     self.phase = "drive"
+                    self._omega = 0.0
                 else:
                     return self._emit(0.0, self._rotate(err))
         if self.phase == "drive":
@@ -115,7 +125,7 @@ class TurnDriveTurn(_Peer):
             if dist <= lim.xy_tolerance or along <= 0.0:
                 self.phase = "turn"
             else:
-                v = max(min(self.k_drive * along, lim.v_max), self.v_min)
+                v = max(min(math.sqrt(2.0 * self.a_drive * along), lim.v_max), self.v_min)
                 w = _clip(self.k_heading * err, lim.omega_max) if dist > self.steer_radius else 0.0
                 return self._emit(self.direction * v, w)
         if self.phase == "turn":
