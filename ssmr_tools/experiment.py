@@ -16,10 +16,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ssmr_common.params import ParameterError
-from ssmr_common.yaml_params import load_node_params
 from ssmr_control.params import ControllerParams
 from ssmr_control.stabilizer import Stabilizer
 from ssmr_sim.driver import RobotDriver
@@ -28,6 +26,7 @@ from ssmr_sim.plant import make_plant
 
 from . import closed_loop
 from .metrics import RunData, compute_metrics
+from .runparams import BaseParams, parse_assignment
 
 COLUMNS = (
     "t", "X", "Y", "theta", "v_x", "v_y", "omega", "cmd_v_x", "cmd_omega", "kappa", "s",
@@ -76,18 +75,19 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
 
 
 def load_params(paths: list[str], overrides: dict[str, Any] | None = None):
-    """(ControllerParams, SimParams) from ROS parameter files, plus ``node.param`` overrides."""
-    ctrl = load_node_params(paths, "ssmr_controller")
-    sim = load_node_params(paths, "ssmr_sim")
-    for key, value in (overrides or {}).items():
-        node, _, name = key.rpartition(".")
-        if node in ("", "ssmr_controller"):
-            ctrl[name] = value
-        elif node == "ssmr_sim":
-            sim[name] = value
-        else:
-            raise ParameterError(key, "expected ssmr_controller.NAME or ssmr_sim.NAME")
-    return ControllerParams.from_dict(ctrl), SimParams.from_dict(sim)
+    """(ControllerParams, SimParams) from ROS parameter files, plus overrides keyed
+    ``NODE.NAME`` or ``NODE.NAME[i]`` (one element of a list; see :mod:`.runparams`)."""
+    return BaseParams.load(paths).build(overrides)
+
+
+def run_point(ctrl: ControllerParams, sim: SimParams, duration: float,
+              control_rate: float | None = None, out: str | Path | None = None,
+              plot: bool = False) -> dict[str, Any]:
+    """One run of a sweep: its metrics, and its outputs in ``out`` if given."""
+    res = simulate(ctrl, sim, duration, control_rate)
+    if out is not None:
+        write_outputs(res, Path(out), plot=plot)
+    return res.metrics
 
 
 def write_outputs(res: Result, out: Path, plot: bool = True) -> None:
@@ -104,15 +104,24 @@ def write_outputs(res: Result, out: Path, plot: bool = True) -> None:
 def _parse_set(items: list[str]) -> dict[str, Any]:
     out = {}
     for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--set expects NAME=VALUE (got {item!r})")
-        out[key] = yaml.safe_load(value)
+        key, value = parse_assignment(item)
+        out[str(key)] = value
     return out
 
 
+#: Columns of the summary printed after a run or a small sweep.
+SUMMARY = ("final_position_error", "final_heading_error", "settle_time", "max_abs_vx_omega",
+           "icr_outside_fraction", "converged")
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="ssmr_experiment", description=__doc__.splitlines()[0])
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["plot"]:
+        return plot_main(argv[1:])
+    ap = argparse.ArgumentParser(
+        prog="ssmr_experiment", description=__doc__.splitlines()[0],
+        epilog="ssmr_experiment plot DIR --metric M --x NODE.NAME [--y NODE.NAME]: a metric of"
+               " a sweep over one or two swept parameters (ssmr_experiment plot -h)")
     ap.add_argument("--params", nargs="+", required=True, metavar="FILE",
                     help="ROS 2 parameter YAML files (later ones override)")
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds (10)")
@@ -121,41 +130,167 @@ def main(argv: list[str] | None = None) -> int:
                          " (default: the simulator's odom_rate)")
     ap.add_argument("--out", type=Path, default=Path("runs/experiment"), metavar="DIR")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.NAME=VALUE",
-                    help="override a parameter, e.g. ssmr_controller.gamma=40")
-    ap.add_argument("--sweep", metavar="NAME=V1,V2,...",
-                    help="run once per value, e.g. gamma=8,20,40 (outputs in DIR/NAME_V)")
-    ap.add_argument("--no-plot", action="store_true")
+                    help="override a parameter, e.g. ssmr_controller.gamma=40 or"
+                         " ssmr_controller.psi0[1]=3")
+    sw = ap.add_argument_group(
+        "sweeps", "A sweep runs the product of its --sweep, --starts and --seeds values as"
+        " tasks on Dask and writes one table, DIR/results.parquet (one row per run: the swept"
+        " values and every metric); run the same command again to resume it.")
+    sw.add_argument("--sweep", action="append", default=[], metavar="NODE.NAME=V1,V2,...",
+                    help="sweep a parameter (repeatable: the grid is the product). The values"
+                         " are a YAML flow sequence: gamma=4,8 (NAME alone: the controller),"
+                         " ssmr_sim.seed=0,1,2, ssmr_sim.initial_pose=[0,1,0],[1,0,0],"
+                         " ssmr_controller.psi0[1]=1,2,3")
+    sw.add_argument("--seeds", type=int, metavar="N",
+                    help="also sweep ssmr_sim.seed over 0..N-1 (noise seeds)")
+    sw.add_argument("--starts", type=Path, metavar="FILE",
+                    help="also sweep ssmr_sim.initial_pose over the poses in FILE (YAML: a list"
+                         " of [X, Y, theta])")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="worker processes of the embedded Dask LocalCluster (default: one"
+                            " per core); 0: run in this process, without Dask")
+    where.add_argument("--scheduler", metavar="ADDR",
+                       help="run on an existing Dask cluster, e.g. tcp://10.0.0.1:8786")
+    sw.add_argument("--batch", type=int, metavar="N",
+                    help="runs per task (default: up to 16, at least 4 tasks per worker)")
+    sw.add_argument("--format", choices=("parquet", "csv"), default="parquet",
+                    help="results table format (parquet)")
+    sw.add_argument("--per-run", action="store_true",
+                    help="also write each run's metrics.json, trajectory.csv and plot.png in"
+                         " DIR/NAME_VALUE... (off in sweeps: they cost more than the run)")
+    sw.add_argument("--overwrite", action="store_true",
+                    help="replace the table in DIR instead of resuming it")
+    sw.add_argument("--flush-interval", type=float, default=2.0, metavar="S",
+                    help="rewrite the table at most every S seconds while runs finish (2)")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--no-plot", action="store_true", help="no plot.png")
     args = ap.parse_args(argv)
     if args.duration <= 0 or (args.control_rate is not None and args.control_rate <= 0):
         print("ssmr_experiment: --duration and --control-rate must be > 0", file=sys.stderr)
         return 2
     try:
         overrides = _parse_set(args.set)
-        runs: list[tuple[Path, dict[str, Any]]] = [(args.out, overrides)]
-        if args.sweep:
-            name, _, values = args.sweep.partition("=")
-            runs = [
-                (args.out / f"{name.rpartition('.')[2]}_{v}", {**overrides, name: yaml.safe_load(v)})
-                for v in values.split(",")
-            ]
-        loaded = [(out, *load_params(args.params, ov)) for out, ov in runs]
+        base = BaseParams.load(args.params)
+        if not (args.sweep or args.seeds or args.starts):
+            ctrl, sim = base.build(overrides)
+            res = simulate(ctrl, sim, args.duration, args.control_rate)
+            write_outputs(res, args.out, plot=not args.no_plot)
+            _print_run(args.out, res.metrics)
+            return 0
+        from . import sweep
+
+        axes = [sweep.parse_axis(s) for s in args.sweep]
+        if args.starts:
+            axes.append(sweep.starts_axis(args.starts))
+        if args.seeds is not None:
+            axes.append(sweep.seeds_axis(args.seeds))
+        plan = sweep.Plan(base, axes, overrides, args.duration, args.control_rate)
+        plan.check()
+        if args.batch is not None and args.batch < 1:
+            raise sweep.SweepError(f"--batch: expected >= 1 (got {args.batch})")
+        return _run_sweep(plan, args)
     except (ParameterError, ValueError) as exc:
         print(f"ssmr_experiment: {exc}", file=sys.stderr)
         return 2
-    from tqdm import tqdm
 
-    table = []
-    for out, ctrl, sim in tqdm(loaded, desc="runs", disable=len(loaded) < 2, unit="run"):
-        res = simulate(ctrl, sim, args.duration, args.control_rate)
-        write_outputs(res, out, plot=not args.no_plot)
-        table.append((out, res.metrics))
+
+def _run_sweep(plan, args) -> int:
+    """The sweep of ``main``: runs on Dask (or in this process), Ctrl-C/SIGTERM resumable."""
+    import signal
+
+    from . import sweep
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, stop)
+    try:
+        print(f"ssmr_experiment: {plan.size()} runs ({' x '.join(str(len(a.values)) for a in plan.axes)}"
+              f" of {', '.join(plan.names)}) -> {args.out}/results.{args.format}",
+              file=sys.stderr)
+        res = sweep.run_sweep(
+            plan, args.out, run_point, workers=args.workers, scheduler=args.scheduler,
+            batch=args.batch, fmt=args.format, per_run=args.per_run, plot=not args.no_plot,
+            progress=not args.no_progress, overwrite=args.overwrite,
+            interval=args.flush_interval, log=lambda s: print(f"ssmr_experiment: {s}",
+                                                              file=sys.stderr))
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    done = len([r for r in res.rows if r.get("error") is None])
+    if res.interrupted:
+        print(f"ssmr_experiment: interrupted: {done} of {res.total} runs in {res.path}; run the"
+              " same command again to resume", file=sys.stderr)
+        return 130
+    _print_table(res.rows, plan.names, res.path)
+    errors = [r for r in res.rows if r.get("error") is not None]
+    for msg in res.failed:
+        print(f"ssmr_experiment: {msg}", file=sys.stderr)
+    if errors:
+        print(f"ssmr_experiment: {len(errors)} runs raised an error (column 'error' of "
+              f"{res.path}), e.g. {errors[0]['error']}", file=sys.stderr)
+    if res.failed or errors:
+        print(f"ssmr_experiment: {done} of {res.total} runs done; run the same command again to"
+              " retry the others", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _print_run(out: Path, m: dict[str, Any]) -> None:
     from .metrics import fmt
 
     keys = ("gamma", "final_position_error", "final_heading_error", "position_settle_time",
             "heading_settle_time", "max_abs_vx_omega", "icr_outside_fraction")
     print("run  " + "  ".join(keys))
-    for out, m in table:
-        print(f"{out}  " + "  ".join(fmt(m[k]) for k in keys))
+    print(f"{out}  " + "  ".join(fmt(m[k]) for k in keys))
+
+
+def _print_table(rows: list[dict[str, Any]], names: list[str], where: Path) -> None:
+    from .metrics import fmt
+
+    if len(rows) > 20:
+        ok = [r for r in rows if r.get("error") is None]
+        conv = sum(1 for r in ok if r.get("converged"))
+        st = [r["settle_time"] for r in ok if r.get("settle_time") is not None]
+        worst = f", settle_time {min(st):.4g} to {max(st):.4g} s" if st else ""
+        print(f"{len(rows)} runs: {conv} converged, {len(ok) - len(st)} never settled{worst};"
+              f" table: {where}")
+        return
+    cols = [*names, *SUMMARY]
+    print("  ".join(cols))
+    for r in rows:
+        print("  ".join(fmt(r.get(c)) if not isinstance(r.get(c), list) else
+                        json.dumps(r.get(c)) for c in cols))
+    print(f"table: {where}")
+
+
+def plot_main(argv: list[str]) -> int:
+    """``ssmr_experiment plot``: a metric of a sweep table over one or two swept parameters."""
+    ap = argparse.ArgumentParser(
+        prog="ssmr_experiment plot",
+        description="Plot a metric of a sweep over one swept parameter (lines, one per value of"
+                    " --by, the others aggregated, with their min-max band) or two (a heat map"
+                    " of --x against --y).")
+    ap.add_argument("table", type=Path, help="the sweep's DIR, or its results.parquet/.csv")
+    ap.add_argument("--metric", default="settle_time", help="a column of the table (settle_time)")
+    ap.add_argument("--x", required=True, metavar="NODE.NAME", help="swept parameter on x")
+    ap.add_argument("--y", metavar="NODE.NAME", help="second swept parameter: a heat map")
+    ap.add_argument("--by", metavar="NODE.NAME", help="one line per value of this parameter")
+    ap.add_argument("--agg", choices=("mean", "median", "min", "max"), default="mean",
+                    help="how the runs at one x (and y) are combined (mean); a run where the"
+                         " metric is undefined (never settled) leaves the point out")
+    ap.add_argument("-o", "--output", type=Path, metavar="FILE",
+                    help="figure file (default: DIR/plot_METRIC_X[_Y].png)")
+    args = ap.parse_args(argv)
+    from .sweep_plot import PlotError, plot_table
+
+    try:
+        path = plot_table(args.table, args.metric, args.x, args.y, args.by, args.agg,
+                          args.output)
+    except (PlotError, ParameterError, ValueError) as exc:
+        print(f"ssmr_experiment plot: {exc}", file=sys.stderr)
+        return 2
+    print(path)
     return 0
 
 

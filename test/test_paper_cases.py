@@ -70,13 +70,19 @@ def test_experiment_cli_writes_outputs(tmp_path):
 
 
 def test_experiment_cli_sweep(tmp_path):
+    # The old form: NAME alone is the controller's; per-run outputs when asked (--per-run).
     rc = main(["--params", str(CONFIG / "paper_gamma8.yaml"), "--duration", "0.5",
                "--control-rate", "200", "--out", str(tmp_path), "--sweep", "gamma=8,40",
-               "--no-plot"])
+               "--no-plot", "--per-run", "--workers", "1", "--no-progress"])
     assert rc == 0
     g = [json.loads((tmp_path / f"gamma_{v}" / "metrics.json").read_text())["gamma"]
          for v in (8, 40)]
     assert g == [8.0, 40.0]
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(tmp_path / "results.parquet").to_pylist()
+    assert [r["ssmr_controller.gamma"] for r in table] == [8.0, 40.0]
+    assert [r["gamma"] for r in table] == g
 
 
 def test_experiment_cli_refuses_bad_parameter(tmp_path, capsys):
