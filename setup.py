@@ -54,6 +54,7 @@ setup(
     entry_points={
         "console_scripts": [
             "ssmr_experiment = ssmr_tools.experiment:main",
+            "ssmr_tune = ssmr_tools.tune:main",
             "ssmr_sim = ssmr_sim.sim_node:main",
             "ssmr_controller = ssmr_control.controller_node:main",
             "ssmr_demo = ssmr_tools.demo:main",
