@@ -1,10 +1,11 @@
 """Results tables of sweeps and tuning runs: one row per run, Parquet (pyarrow) or CSV.
 
 A table is always a complete file: every write goes to a temporary file beside it, which is
-then renamed over it (atomic on POSIX), so a reader, a Ctrl-C or a kill at any moment finds
-either the previous or the new table, never half of one. :class:`TableWriter` rewrites it
-from the rows in memory at most every ``interval`` seconds (and at the end), so a crash of
-the process loses at most the rows of the last interval; a sweep resumes from the table.
+then renamed over it (atomic on POSIX), so a reader, a Ctrl-C or a kill of the process at
+any moment finds either the previous or the new table, never half of one.
+:class:`TableWriter` rewrites it from the rows in memory at most every ``interval`` seconds
+(and at the end), so a crash of the process loses at most the rows of the last interval; a
+sweep resumes from the table.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -73,8 +75,8 @@ def write_table(path: Path, rows: list[Mapping[str, Any]],
         import pyarrow.csv as pacsv
 
         pacsv.write_csv(table, tmp)
-    with open(tmp, "rb") as f:
-        os.fsync(f.fileno())
+    # No fsync: the rename is what keeps a reader, a Ctrl-C or a kill from seeing half a
+    # table; an fsync, against a power cut, cost 10-50 ms per write here.
     os.replace(tmp, path)
 
 
@@ -131,6 +133,7 @@ class TableWriter:
         self._dirty = False
         self._last = time.monotonic()
         self._write_s = 0.0
+        self._times: deque[float] = deque(maxlen=3)
 
     def __contains__(self, key: str) -> bool:
         return key in self.rows
@@ -156,5 +159,8 @@ class TableWriter:
         t0 = time.monotonic()
         write_table(self.path, rows, self.metadata, self.tail)
         self._last = time.monotonic()
-        self._write_s = self._last - t0
+        # The cost of a write: the least of the last three (the first ones also import and
+        # warm up pyarrow, a busy machine adds spikes; the cost grows with the table).
+        self._times.append(self._last - t0)
+        self._write_s = min(self._times)
         self._dirty = False

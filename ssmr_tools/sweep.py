@@ -284,9 +284,11 @@ class Cluster:
                 raise SweepError(f"cannot reach the Dask scheduler at {self.scheduler}: "
                                  f"{exc}") from None
         else:
+            # Logs at CRITICAL only: its shutdown talk (heartbeats to a scheduler that closed
+            # first, ...) is noise to a sweep; run_sweep reports the tasks that failed.
             self.cluster = LocalCluster(
                 n_workers=self.workers or default_workers(), threads_per_worker=1,
-                processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+                processes=True, dashboard_address=":0", silence_logs=logging.CRITICAL,
                 preload=["ssmr_tools.dask_setup"])
             self.client = Client(self.cluster)
         return self

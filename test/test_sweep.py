@@ -1,0 +1,299 @@
+"""Sweeps: the grid notation, refusals, and real Dask clusters (LocalCluster, a scheduler and
+workers as processes, a worker killed, a sweep interrupted and resumed)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from ssmr_tools.experiment import load_params, main, simulate
+from ssmr_tools.results import read_table
+from ssmr_tools.runparams import BaseParams, Key, node_sections, parse_key
+from ssmr_tools.sweep import Plan, SweepError, parse_axis, run_dir_name
+
+from conftest import ROOT
+from daskproc import DaskProcesses, live_members, module_cluster, wait_until
+
+PAPER = str(ROOT / "config" / "paper_gamma8.yaml")
+#: 4 runs of 1 s: small enough for every test, two parameters of two nodes, a list value.
+SMALL = ["--params", PAPER, "--duration", "1", "--sweep", "ssmr_controller.gamma=4,8",
+         "--sweep", "ssmr_sim.initial_pose=[0,1,0],[0.5,0.5,1]", "--no-progress"]
+#: 40 runs of 3 s, one per task: long enough to kill something in the middle of it.
+LONG = ["--params", PAPER, "--duration", "3", "--sweep",
+        "ssmr_controller.gamma=2,3,4,5,6,7,8,9,10,12", "--sweep",
+        "ssmr_sim.initial_pose=[0,1,0],[0.5,0.5,1],[1,0,0],[-0.5,0.5,-1]", "--batch", "1",
+        "--no-progress", "--flush-interval", "0.1"]
+LONG_RUNS = 40
+
+
+def cli(*args, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "ssmr_tools.experiment", *args], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, **kw)
+
+
+def rows_of(out) -> list[dict]:
+    return read_table(out / "results.parquet")
+
+
+def n_rows(out) -> int:
+    try:
+        return len(rows_of(out))
+    except OSError:
+        return 0
+
+
+@pytest.fixture(scope="module")
+def processes(tmp_path_factory):
+    yield from module_cluster(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The SMALL and LONG sweeps run in this process, without Dask: what every cluster
+    must reproduce."""
+    d = tmp_path_factory.mktemp("reference")
+    assert main([*SMALL, "--out", str(d / "small"), "--workers", "0"]) == 0
+    assert main([*LONG, "--out", str(d / "long"), "--workers", "0"]) == 0
+    return {"small": rows_of(d / "small"), "long": rows_of(d / "long")}
+
+
+# -- the notation ------------------------------------------------------------------------------
+
+def test_sweep_values_are_a_yaml_flow_sequence():
+    a = parse_axis("ssmr_sim.seed=0,1,2")
+    assert (str(a.key), a.values) == ("ssmr_sim.seed", (0, 1, 2))
+    a = parse_axis("ssmr_sim.initial_pose=[0,1,0], [1, 0, 0.5]")
+    assert a.values == ((0.0, 1.0, 0.0), (1.0, 0.0, 0.5))
+    a = parse_axis("gamma=4,8.5,1e-3")  # the old form; 1e-3 is a string to YAML 1.1
+    assert (str(a.key), a.values) == ("ssmr_controller.gamma", (4.0, 8.5, 0.001))
+    a = parse_axis("ssmr_controller.psi0[1]=1,3")
+    assert a.key == Key("ssmr_controller", "psi0", 1) and a.values == (1.0, 3.0)
+    assert parse_axis("ssmr_controller.scaling=paper,sqrt").values == ("paper", "sqrt")
+
+
+def test_grid_is_the_product_and_element_overrides_edit_their_list():
+    base = BaseParams.load([PAPER])
+    plan = Plan(base, [parse_axis("gamma=4,8"), parse_axis("ssmr_controller.psi0[1]=1,3"),
+                       parse_axis("ssmr_sim.seed=0,1,2")])
+    pts = plan.points()
+    assert len(pts) == plan.size() == 12
+    assert pts[0] == {"ssmr_controller.gamma": 4.0, "ssmr_controller.psi0[1]": 1.0,
+                      "ssmr_sim.seed": 0}
+    assert pts[1]["ssmr_sim.seed"] == 1 and pts[-1]["ssmr_controller.gamma"] == 8.0
+    assert len({plan.key(p) for p in pts}) == 12
+    ctrl, sim = base.build(pts[-1])
+    assert ctrl.psi0 == (load_params([PAPER])[0].psi0[0], 3.0) and sim.seed == 2
+    assert run_dir_name(pts[-1]) == "gamma_8_psi01_3_seed_2"
+    with pytest.raises(SweepError, match="swept twice"):
+        Plan(base, [parse_axis("ssmr_controller.psi0=[1,2]"),
+                    parse_axis("ssmr_controller.psi0[1]=1")])
+
+
+def test_node_sections_follow_the_input_style(tmp_path):
+    for style in ("", "/", "/**/", "/robot1/"):
+        f = tmp_path / "p.yaml"
+        f.write_text(f"{style}ssmr_controller:\n  ros__parameters:\n    gamma: 4.0\n")
+        assert node_sections([f]) == {"ssmr_controller": f"{style}ssmr_controller",
+                                      "ssmr_sim": f"{style}ssmr_sim"}
+
+
+def test_bad_sweep_values_are_refused_before_anything_runs(tmp_path):
+    """Exit code 2, one line naming the parameter, nothing written, Dask not even imported."""
+    cases = {
+        "ssmr_controller.gamma=4,-1": ["'gamma'", "-1", "> 0"],
+        "ssmr_controller.psi0[0]=1,0.01": ["psi0", "0.01", "epsilon[0]"],  # psi0 > epsilon
+        "ssmr_sim.initial_pose=[0,1,0],[0,1]": ["initial_pose", "3"],
+        "ssmr_sim.nosuch=1": ["ssmr_sim.nosuch", "unknown parameter"],
+        "ssmr_robot.gamma=1": ["ssmr_robot.gamma", "ssmr_controller.NAME"],
+        "ssmr_controller.gamma=4,4": ["gamma", "twice"],
+        "ssmr_controller.gamma": ["--sweep expects"],
+    }
+    code = (
+        "import json, sys\n"
+        "from ssmr_tools.experiment import main\n"
+        "out = []\n"
+        f"for i, s in enumerate({list(cases)!r}):\n"
+        f"    rc = main(['--params', {PAPER!r}, '--duration', '1', '--sweep', s,"
+        f" '--seeds', '2', '--out', {str(tmp_path)!r} + f'/o{{i}}'])\n"
+        "    out.append(rc)\n"
+        "print(json.dumps([out, [m for m in ('distributed', 'dask', 'pyarrow', 'optuna')"
+        " if m in sys.modules]]))\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)
+    codes, imported = json.loads(r.stdout.strip().splitlines()[-1])
+    assert codes == [2] * len(cases), r.stderr
+    assert imported == []
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == len(cases) and "Traceback" not in r.stderr, r.stderr
+    for line, words in zip(lines, cases.values()):
+        assert line.startswith("ssmr_experiment: "), line
+        for w in words:
+            assert w in line, (w, line)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_single_run_imports_no_sweep_machinery():
+    code = ("import sys\nimport ssmr_tools.experiment, ssmr_control.controller_node,"
+            " ssmr_sim.sim_node\n"
+            "print([m for m in ('distributed', 'dask', 'pyarrow', 'optuna', 'tqdm')"
+            " if m in sys.modules])\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                       timeout=60)
+    assert r.stdout.strip() == "[]", r.stderr
+
+
+# -- in this process, and on real clusters -------------------------------------------------------
+
+def test_rows_hold_the_swept_values_and_the_runs_metrics(reference):
+    rows = reference["small"]
+    assert len(rows) == 4
+    base = BaseParams.load([PAPER])
+    for r in rows:
+        point = {"ssmr_controller.gamma": r["ssmr_controller.gamma"],
+                 "ssmr_sim.initial_pose": r["ssmr_sim.initial_pose"]}
+        ctrl, sim = base.build(point)
+        m = simulate(ctrl, sim, 1.0).metrics
+        assert r["error"] is None
+        assert {k: r[k] for k in m} == m
+    assert [(r["ssmr_controller.gamma"], r["ssmr_sim.initial_pose"]) for r in rows] == [
+        (4.0, [0.0, 1.0, 0.0]), (4.0, [0.5, 0.5, 1.0]), (8.0, [0.0, 1.0, 0.0]),
+        (8.0, [0.5, 0.5, 1.0])]
+
+
+def test_local_cluster_with_two_workers_equals_the_serial_run(tmp_path, reference):
+    from ssmr_tools.experiment import run_point
+    from ssmr_tools.sweep import Cluster, run_sweep
+
+    plan = Plan(BaseParams.load([PAPER]), [parse_axis("ssmr_controller.gamma=4,8"),
+                                           parse_axis("ssmr_sim.initial_pose=[0,1,0],[0.5,0.5,1]")],
+                duration=1.0)
+    with Cluster(workers=2) as cluster:
+        assert cluster.n_workers == 2
+        assert cluster.cluster is not None  # embedded
+        res = run_sweep(plan, tmp_path, run_point, cluster=cluster, batch=1, progress=False)
+        assert len(set(cluster.client.run(os.getpid).values())) == 2
+    assert (res.total, res.ran, res.failed, res.interrupted) == (4, 4, [], False)
+    assert rows_of(tmp_path) == reference["small"]
+
+
+def test_csv_table_reads_back_equal(tmp_path, reference):
+    assert main([*SMALL, "--out", str(tmp_path), "--workers", "0", "--format", "csv"]) == 0
+    assert read_table(tmp_path / "results.csv") == reference["small"]
+    # And resumes from it: nothing left to run.
+    assert main([*SMALL, "--out", str(tmp_path), "--workers", "0", "--format", "csv"]) == 0
+
+
+def test_scheduler_and_worker_processes_give_the_local_results(tmp_path, processes, reference):
+    p = cli(*SMALL, "--out", str(tmp_path), "--scheduler", processes.address)
+    out, err = p.communicate(timeout=180)
+    assert p.returncode == 0, err
+    assert rows_of(tmp_path) == reference["small"]
+
+
+def test_a_worker_killed_mid_sweep_loses_no_result(tmp_path, reference):
+    """Two workers without a nanny: the killed one stays dead, its tasks must run on the other."""
+    cluster = DaskProcesses(tmp_path / "dask", workers=2, nanny=False)
+    p = None
+    try:
+        pids = cluster.worker_pids()
+        victim = next(iter(pids))
+        p = cli(*LONG, "--out", str(tmp_path / "out"), "--scheduler", cluster.address)
+        # The victim is running a task of the sweep.
+        assert wait_until(lambda: cluster.client.processing().get(victim), 120), \
+            p.stderr.read() if p.poll() is not None else "no task on the victim"
+        os.kill(pids[victim], signal.SIGKILL)
+        running, partial = p.poll() is None, n_rows(tmp_path / "out")
+        out, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        assert running and partial < LONG_RUNS  # killed in the middle of the sweep
+        assert wait_until(lambda: cluster.n_workers() == 1, 60)
+        assert rows_of(tmp_path / "out") == reference["long"]
+    finally:
+        if p is not None and p.poll() is None:
+            p.kill()
+            p.communicate()
+        cluster.close()
+
+
+def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, reference):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) on the embedded
+    LocalCluster: the table is written, every process ends, no traceback; the same command
+    then runs only what is missing."""
+    out = tmp_path / "out"
+    args = [*LONG, "--out", str(out), "--workers", "2"]
+    p = cli(*args)
+    try:
+        assert wait_until(lambda: n_rows(out) >= 4 or p.poll() is not None, 180)
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "interrupted" in err, err
+    assert wait_until(lambda: not live_members(p.pid), 60), live_members(p.pid)
+    first = rows_of(out)
+    done = len(first)
+    assert 4 <= done < LONG_RUNS
+    p = cli(*args)
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert f"resuming: {done} of {LONG_RUNS} runs already in" in err
+    assert f"{LONG_RUNS - done} to run" in err
+    rows = rows_of(out)
+    assert rows == reference["long"]
+    assert [r for r in rows if r in first] == first  # the first runs kept, as they were
+
+
+def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes, reference):
+    out = tmp_path / "out"
+    args = [*LONG, "--out", str(out), "--scheduler", processes.address]
+    p = cli(*args)
+    try:
+        assert wait_until(lambda: n_rows(out) >= 4 or p.poll() is not None, 180)
+        os.kill(p.pid, signal.SIGKILL)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    done = len(rows_of(out))  # readable after a kill -9
+    assert 4 <= done < LONG_RUNS
+    p = cli(*args)
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert f"resuming: {done} of {LONG_RUNS}" in err
+    assert rows_of(out) == reference["long"]
+
+
+def test_another_sweep_in_the_same_directory_is_refused(tmp_path):
+    assert main([*SMALL, "--out", str(tmp_path), "--workers", "0"]) == 0
+    p = cli(*SMALL, "--out", str(tmp_path), "--workers", "0", "--set", "ssmr_controller.k1=4")
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 2 and "holds another sweep" in err and "ssmr_controller.k1" in err
+    assert main([*SMALL, "--out", str(tmp_path), "--workers", "0", "--overwrite", "--set",
+                 "ssmr_controller.k1=4"]) == 0
+
+
+def test_plot_of_a_metric_over_one_or_two_parameters(tmp_path, reference):
+    assert main([*SMALL, "--out", str(tmp_path), "--workers", "0"]) == 0
+    assert main(["plot", str(tmp_path), "--metric", "final_position_error", "--x", "gamma"]) == 0
+    assert (tmp_path / "plot_final_position_error_ssmr_controller-gamma.png").stat().st_size > 5000
+    f = tmp_path / "heat.png"
+    assert main(["plot", str(tmp_path), "--metric", "path_length", "--x", "gamma", "--y",
+                 "ssmr_sim.initial_pose", "-o", str(f)]) == 0
+    assert f.stat().st_size > 5000
+    assert main(["plot", str(tmp_path), "--metric", "nosuch", "--x", "gamma"]) == 2
+    assert main(["plot", str(tmp_path), "--x", "ssmr_controller.k1"]) == 2
+
+
+def test_parse_key_names_the_bad_part():
+    with pytest.raises(ValueError, match="index out of range"):
+        parse_key("ssmr_controller.psi0[2]")
+    with pytest.raises(ValueError, match="not a list"):
+        parse_key("ssmr_controller.gamma[0]")
