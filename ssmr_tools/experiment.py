@@ -153,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     where.add_argument("--scheduler", metavar="ADDR",
                        help="run on an existing Dask cluster, e.g. tcp://10.0.0.1:8786")
     sw.add_argument("--batch", type=int, metavar="N",
-                    help="runs per task (default: up to 16, at least 4 tasks per worker)")
+                    help="runs per task (default: up to 32, at least 16 tasks per worker)")
     sw.add_argument("--format", choices=("parquet", "csv"), default="parquet",
                     help="results table format (parquet)")
     sw.add_argument("--per-run", action="store_true",
@@ -215,6 +215,9 @@ def _run_sweep(plan, args) -> int:
             progress=not args.no_progress, overwrite=args.overwrite,
             interval=args.flush_interval, log=lambda s: print(f"ssmr_experiment: {s}",
                                                               file=sys.stderr))
+    except KeyboardInterrupt:  # before the first run (the cluster starting): nothing lost
+        print("ssmr_experiment: interrupted before the runs started", file=sys.stderr)
+        return 130
     finally:
         signal.signal(signal.SIGTERM, old)
     done = len([r for r in res.rows if r.get("error") is None])

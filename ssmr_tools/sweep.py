@@ -39,11 +39,12 @@ from .runparams import SPECS, BaseParams, Key, parse_key, plain
 RunOne = Callable[..., Mapping[str, Any]]
 
 #: A batch never holds more runs than this, and the auto size leaves this many tasks per
-#: worker at least (load balance, a live progress bar, little lost with a worker). The Dask
-#: overhead is some milliseconds per task (bench/bench_sweep.py): a batch of 16 runs of even
-#: 10 ms each keeps it under 2 %.
-MAX_BATCH = 16
-TASKS_PER_WORKER = 4
+#: worker at least. The Dask overhead is 2-5 ms per task (bench/bench_sweep.py): 32 runs of
+#: even 2 ms each (a 10 s run of a compiled loop) keep it near 5 %. Many tasks per worker
+#: keep the end of a sweep balanced: with 4 per worker, one worker slowed by another program
+#: left the other idle at the end, and one run per task was faster (bench/README.md).
+MAX_BATCH = 32
+TASKS_PER_WORKER = 16
 #: Columns that close every row, after the swept parameters and the metrics.
 TAIL = ("converged", "error")
 

@@ -126,8 +126,9 @@ def plot_table(table: Path, metric: str, x: str, y: str | None = None, by: str |
         ax.set_yticks(np.arange(len(ys_)), [_label(v) for v in ys_])
         if grid.size <= 144:
             for (j, i), v in np.ndenumerate(grid):
+                dark = math.isnan(v) or im.norm(v) > 0.6  # viridis is bright at the top
                 ax.text(i, j, "-" if math.isnan(v) else f"{v:.3g}", ha="center", va="center",
-                        fontsize=7, color="w" if not math.isnan(v) else "k")
+                        fontsize=7, color="k" if dark else "w")
         ax.set(xlabel=x, ylabel=y)
         title = f"{metric} over {x} and {y}" + (f"; {what}" if what else "")
     ax.set_title(title + "\n(no point: undefined in a run, e.g. never settled)", fontsize=9)
