@@ -39,6 +39,8 @@ SCRIPTS = {
     "recorder": ("bench_recorder.py", ["--duration", "10", "--baseline", "--search", "2000",
                                        "4000", "8000", "16000", "--search-duration", "5"]),
     "soak": ("soak.py", ["--minutes", "0.5"]),
+    "sweep": ("bench_sweep.py", ["--runs", "96", "--duration", "2", "--tiny", "1000",
+                                 "--trials", "8"]),
 }
 
 
@@ -190,6 +192,24 @@ def headlines(name: str, data: dict) -> list[tuple[str, str, str]]:
                          f"{best['ssmr_record']['/odom'] or 0:g}",
                          (f"bare subscriber {bare or 0:g} Hz; " if "bare_subscriber" in best
                           else "") + f"tried {tried} Hz, Odometry + Twist each"))
+    elif name == "sweep":
+        base = data["serial"]["runs_per_s"]
+        for k, label in (("1", "1 worker"), ("2", "2 workers"), ("2_batch1", "2 workers, 1 run/task")):
+            d = data["dask"][k]
+            rows.append((f"sweep on Dask, {label} (runs/s)", f"{d['runs_per_s']:.1f}",
+                         f"serial in-process {base:.1f} runs/s: {d['ratio_to_serial']:.2f}x"
+                         f" (batch {d['batch']})"))
+        rows.append(("sweep scaling, 2 vs 1 worker", f"{data['scaling_2_vs_1']:.2f}x",
+                     f"cluster start {data['dask']['2']['cluster_start_s']:.1f} s, once"))
+        o = data["overhead"]
+        rows.append(("Dask overhead per task (ms)", f"{o['ms_per_task_throughput']:.2f}",
+                     f"{100 * o['fraction_of_one_run']:.1f} % of a {data['config']['duration_s']:g}"
+                     f" s run; round trip {o['round_trip_ms_p50']:.1f} ms"))
+        t = data["tune"]
+        rows.append(("tuner (trials/s)", f"{t['trials_per_s']:.2f}",
+                     f"{t['runs_per_trial']} runs/trial; serial {t['serial_trials_per_s']:.2f}:"
+                     f" {t['ratio_to_serial']:.2f}x; sampler {t['sampler_ms_per_trial']:.1f}"
+                     " ms/trial"))
     elif name == "soak":
         rows.append(("soak steps/s, first -> last tenth",
                      f"{data['steps_per_s_first_tenth'] or 0:.0f} -> "

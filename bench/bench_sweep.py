@@ -1,0 +1,243 @@
+#!/usr/bin/env python3
+"""Sweeps and tuning on Dask: throughput, scaling, overhead per task, the tuner's trials/s.
+
+All in one run, against a baseline measured in the same run:
+
+1. Serial baseline: the sweep's runs (``--runs`` grid points of the paper's Gamma = 8 case,
+   ``--duration`` s each at 2 kHz) one after the other in this process, through the task
+   function itself (``run_batch``, no Dask, no table), once before and once after the Dask
+   passes (the faster is the baseline; both are reported: the machine is shared).
+2. The same sweep by ``run_sweep`` (table written as runs finish) on an embedded LocalCluster
+   of 1 and of 2 worker processes, the fastest of ``--repeats`` passes: runs/s, ratio to
+   serial, scaling 2 vs 1; on 2 workers also with one run per task (``--batch 1``) against
+   the default batching. The cluster's start is timed apart and left out (it is paid once
+   per sweep).
+3. Dask's overhead per task: ``--tiny`` empty tasks through the same submit / as-completed
+   path on the 2 workers (time per task at full throughput), and one task at a time (round
+   trip), each also as a fraction of one run.
+4. The tuner: ``--trials`` trials of ``--runs-per-trial`` runs on the 2 workers, 4 at a time:
+   trials/s against the serial baseline's (runs/s / runs per trial); and the sampler's own
+   cost per trial (Optuna's TPE ask + tell and our bookkeeping, with runs that return at
+   once).
+
+Wall-clock times (the point of a cluster is wall time); the load average is recorded at the
+start and the end.
+
+    .venv/bin/python bench/bench_sweep.py [--runs 64] [--duration 2] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from bench_core import machine  # noqa: E402
+
+from ssmr_tools.experiment import run_point  # noqa: E402
+from ssmr_tools.runparams import BaseParams  # noqa: E402
+from ssmr_tools.sweep import Cluster, InProcess, Plan, make_axis, run_batch, run_sweep  # noqa: E402
+from ssmr_tools.tune import Study, parse_dim, tune  # noqa: E402
+
+CONFIG = ROOT / "config" / "paper_gamma8.yaml"
+
+
+def noop(i: int) -> int:
+    return i
+
+
+def plan_of(n_runs: int, duration: float) -> Plan:
+    """``n_runs`` points: Gamma x 4 starting poses."""
+    n_gamma = math.ceil(n_runs / 4)
+    gammas = [4.0 + 4.0 * i / max(1, n_gamma - 1) for i in range(n_gamma)]
+    starts = [[0.0, 1.0, 0.0], [0.5, 0.5, 1.0], [1.0, 0.0, 0.0], [-0.5, 0.5, -1.0]]
+    return Plan(BaseParams.load([CONFIG]), [make_axis("gamma", gammas),
+                                            make_axis("ssmr_sim.initial_pose", starts)],
+                duration=duration)
+
+
+def serial(plan: Plan) -> dict:
+    pts = plan.points()
+    c0, t0 = time.process_time(), time.perf_counter()
+    rows = run_batch(run_point, plan.base, plan.fixed, pts, plan.duration, plan.control_rate)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    assert all(r["error"] is None for r in rows)
+    return {"runs": len(rows), "wall_s": wall, "cpu_s": cpu, "runs_per_s": len(rows) / wall,
+            "ms_per_run": 1e3 * wall / len(rows)}
+
+
+def warm(cluster: Cluster) -> None:
+    """Imports and first-call costs on every worker, out of the timed passes."""
+    cluster.client.run(lambda: __import__("ssmr_tools.experiment") and None)
+    small = plan_of(4, 0.05)
+    with tempfile.TemporaryDirectory() as d:
+        run_sweep(small, Path(d), run_point, cluster=cluster, batch=1, progress=False)
+
+
+def dask_sweep(cluster: Cluster, plan: Plan, batch: int | None, repeats: int) -> dict:
+    """The fastest of ``repeats`` sweeps (a busy machine only ever slows a pass down)."""
+    walls = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            res = run_sweep(plan, Path(d), run_point, cluster=cluster, batch=batch,
+                            progress=False)
+            walls.append(time.perf_counter() - t0)
+        assert res.ran == plan.size() and not res.failed
+    from ssmr_tools.sweep import auto_batch
+
+    return {"workers": cluster.n_workers, "wall_s": min(walls), "wall_s_all": walls,
+            "runs_per_s": plan.size() / min(walls),
+            "batch": batch or auto_batch(plan.size(), cluster.n_workers)}
+
+
+def overhead(cluster: Cluster, n: int, run_ms: float) -> dict:
+    t0 = time.perf_counter()
+    got = sum(1 for _ in cluster.map_unordered(noop, [(i,) for i in range(n)]))
+    per = (time.perf_counter() - t0) / got
+    trips = []
+    for i in range(50):
+        t = time.perf_counter()
+        for _ in cluster.map_unordered(noop, [(i,)]):
+            pass
+        trips.append(time.perf_counter() - t)
+    rt = statistics.median(trips)
+    return {"tasks": got, "ms_per_task_throughput": 1e3 * per,
+            "tasks_per_s": 1.0 / per, "round_trip_ms_p50": 1e3 * rt,
+            "fraction_of_one_run": 1e3 * per / run_ms,
+            "round_trip_fraction_of_one_run": 1e3 * rt / run_ms,
+            # Runs per task that keep the throughput overhead under 5 % of the work.
+            "batch_for_5pct": max(1, math.ceil(1e3 * per / (0.05 * run_ms)))}
+
+
+def study_of(runs_per_trial: int, duration: float) -> Study:
+    starts = [[0.0, 1.0, 0.0], [0.5, 0.5, 1.0], [1.0, 0.0, 0.0], [-0.5, 0.5, -1.0],
+              [0.0, -1.0, 3.0], [-1.0, 0.0, 0.5], [0.7, -0.7, 2.0], [-0.7, -0.7, -2.0]]
+    dims = [parse_dim("ssmr_controller.k1", {"low": 2.0, "high": 10.0, "log": True}),
+            parse_dim("ssmr_controller.k2", {"low": 2.0, "high": 10.0, "log": True}),
+            parse_dim("ssmr_controller.psi0[1]", {"low": 1.0, "high": 3.0})]
+    return Study(BaseParams.load([CONFIG]), dims,
+                 [make_axis("ssmr_sim.initial_pose", starts[:runs_per_trial])],
+                 duration=duration)
+
+
+class Instant:
+    """Runs that return at once (the metrics of one real run): the sampler's cost alone."""
+
+    def __init__(self, study: Study) -> None:
+        ctrl, sim = study.base.build()
+        self.metrics = run_point(ctrl, sim, study.duration)
+
+    def __call__(self, *args, **kw) -> dict:
+        return self.metrics
+
+
+def tuner(cluster: Cluster, trials: int, runs_per_trial: int, duration: float,
+          serial_runs_per_s: float) -> dict:
+    study = study_of(runs_per_trial, duration)
+    out = tune(study, trials, run_point, cluster, seed=0, parallel=4, startup_trials=4,
+               progress=False)
+    assert len(out.trials) == trials and all(t.state == "COMPLETE" for t in out.trials)
+    tps = trials / out.wall_s
+    ideal = serial_runs_per_s / runs_per_trial
+    inst = tune(study, trials, Instant(study), InProcess(), seed=0, parallel=4,
+                startup_trials=4, progress=False)
+    return {"trials": trials, "runs_per_trial": runs_per_trial, "parallel": 4,
+            "workers": cluster.n_workers, "wall_s": out.wall_s, "trials_per_s": tps,
+            "serial_trials_per_s": ideal, "ratio_to_serial": tps / ideal,
+            "sampler_ms_per_trial": 1e3 * inst.wall_s / trials}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=64, help="grid points of the sweep (64)")
+    ap.add_argument("--duration", type=float, default=2.0, help="sim seconds per run (2)")
+    ap.add_argument("--tiny", type=int, default=1000, help="empty tasks (1000)")
+    ap.add_argument("--trials", type=int, default=8, help="tuner trials (8)")
+    ap.add_argument("--runs-per-trial", type=int, default=4)
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="passes of each Dask sweep, the fastest counts (2)")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    res: dict = {"machine": machine(), "config": {
+        "params": str(CONFIG.relative_to(ROOT)), "runs": args.runs, "duration_s": args.duration,
+        "control_rate_hz": 2000.0, "tiny_tasks": args.tiny, "trials": args.trials,
+        "runs_per_trial": args.runs_per_trial}}
+    plan = plan_of(args.runs, args.duration)
+    before = serial(plan)
+    res["dask"] = {}
+    for n in (1, 2):
+        t0 = time.perf_counter()
+        with Cluster(workers=n) as cluster:
+            start = time.perf_counter() - t0
+            warm(cluster)
+            d = dask_sweep(cluster, plan, None, args.repeats)
+            d["cluster_start_s"] = start
+            res["dask"][str(n)] = d
+            if n == 2:
+                res["dask"]["2_batch1"] = dask_sweep(cluster, plan, 1, args.repeats)
+                run_ms = before["ms_per_run"]
+                res["overhead"] = overhead(cluster, args.tiny, run_ms)
+                res["tune"] = tuner(cluster, args.trials, args.runs_per_trial, args.duration,
+                                    before["runs_per_s"])
+    after = serial(plan)
+    base = max(before["runs_per_s"], after["runs_per_s"])
+    res["serial"] = {"before": before, "after": after, "runs_per_s": base}
+    for d in res["dask"].values():
+        d["ratio_to_serial"] = d["runs_per_s"] / base
+    res["scaling_2_vs_1"] = res["dask"]["2"]["runs_per_s"] / res["dask"]["1"]["runs_per_s"]
+    res["batching_gain_2_workers"] = (res["dask"]["2"]["runs_per_s"]
+                                      / res["dask"]["2_batch1"]["runs_per_s"])
+    t = res["tune"]
+    t["serial_trials_per_s"] = base / t["runs_per_trial"]
+    t["ratio_to_serial"] = t["trials_per_s"] / t["serial_trials_per_s"]
+    res["machine"]["loadavg_at_end"] = list(os.getloadavg())
+    show(res)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(res, indent=2) + "\n")
+    return 0
+
+
+def show(r: dict) -> None:
+    m, c, s = r["machine"], r["config"], r["serial"]
+    print(f"{m['cpu']}, {m['cores']} cores, load {m['loadavg_at_start'][0]:.2f} -> "
+          f"{m['loadavg_at_end'][0]:.2f}; {c['runs']} runs of {c['duration_s']:g} s "
+          f"({c['params']}, 2 kHz)")
+    print(f"{'':34}{'runs/s':>9}{'x serial':>10}  notes")
+    print(f"{'serial, in process (baseline)':34}{s['runs_per_s']:9.2f}{1.0:10.2f}  "
+          f"{s['before']['runs_per_s']:.2f} before, {s['after']['runs_per_s']:.2f} after (the"
+          " faster counts); "
+          f"{s['before']['ms_per_run']:.1f} ms per run")
+    for k, label in (("1", "Dask, 1 worker"), ("2", "Dask, 2 workers"),
+                     ("2_batch1", "Dask, 2 workers, 1 run per task")):
+        d = r["dask"][k]
+        note = (f"batch {d['batch']}" + (f", cluster start {d['cluster_start_s']:.2f} s (once)"
+                                          if "cluster_start_s" in d else ""))
+        print(f"{label:34}{d['runs_per_s']:9.2f}{d['ratio_to_serial']:10.2f}  {note}")
+    print(f"scaling 2 vs 1 worker: {r['scaling_2_vs_1']:.2f}x; batching gain on 2 workers: "
+          f"{r['batching_gain_2_workers']:.2f}x")
+    o = r["overhead"]
+    print(f"Dask overhead per task: {o['ms_per_task_throughput']:.2f} ms at full throughput "
+          f"({o['tasks_per_s']:.0f} empty tasks/s on 2 workers), round trip "
+          f"{o['round_trip_ms_p50']:.2f} ms; = {100 * o['fraction_of_one_run']:.1f} % of one run"
+          f"; under 5 % from {o['batch_for_5pct']} runs per task")
+    t = r["tune"]
+    print(f"tuner: {t['trials_per_s']:.2f} trials/s ({t['trials']} trials x "
+          f"{t['runs_per_trial']} runs, {t['parallel']} at a time, {t['workers']} workers) = "
+          f"{t['ratio_to_serial']:.2f}x the serial {t['serial_trials_per_s']:.2f} trials/s; "
+          f"sampler {t['sampler_ms_per_trial']:.1f} ms per trial")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
