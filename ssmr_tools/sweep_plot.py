@@ -118,8 +118,7 @@ def plot_table(table: Path, metric: str, x: str, y: str | None = None, by: str |
             for i, vx in enumerate(xs):
                 grid[j, i] = _aggregate([r[metric] for r in rows if _hashable(r[x]) ==
                                          _hashable(vx) and _hashable(r[y]) == _hashable(vy)], agg)
-        cmap = plt.get_cmap("viridis").copy()
-        cmap.set_bad("0.85")
+        cmap = plt.get_cmap("viridis").with_extremes(bad="0.85")
         im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap)
         fig.colorbar(im, ax=ax, label=f"{metric} ({agg})" if others else metric)
         ax.set_xticks(np.arange(len(xs)), [_label(v) for v in xs], rotation=30, ha="right")
