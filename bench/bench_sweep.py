@@ -20,8 +20,10 @@ All in one run, against a baseline measured in the same run:
    cost per trial (Optuna's TPE ask + tell and our bookkeeping, with runs that return at
    once).
 
-Wall-clock times (the point of a cluster is wall time); the load average is recorded at the
-start and the end.
+Wall-clock times (the point of a cluster is wall time), and the CPU each pass took (the
+workers', the client's and the scheduler's): CPU per run against the serial loop's is Dask's
+cost whatever share of a busy machine a pass got, and CPU / wall the cores it got. The load
+average is recorded at the start and the end.
 
     .venv/bin/python bench/bench_sweep.py [--runs 64] [--duration 2] [--json FILE]
 """
@@ -73,7 +75,8 @@ def serial(plan: Plan) -> dict:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     assert all(r["error"] is None for r in rows)
     return {"runs": len(rows), "wall_s": wall, "cpu_s": cpu, "runs_per_s": len(rows) / wall,
-            "ms_per_run": 1e3 * wall / len(rows)}
+            "ms_per_run": 1e3 * wall / len(rows), "cpu_ms_per_run": 1e3 * cpu / len(rows),
+            "cores_used": cpu / wall}
 
 
 def warm(cluster: Cluster) -> None:
@@ -84,20 +87,30 @@ def warm(cluster: Cluster) -> None:
         run_sweep(small, Path(d), run_point, cluster=cluster, batch=1, progress=False)
 
 
+def cpu_now(cluster: Cluster) -> float:
+    """CPU seconds so far of the workers and of this process (client and scheduler)."""
+    return sum(cluster.client.run(time.process_time).values()) + time.process_time()
+
+
 def dask_sweep(cluster: Cluster, plan: Plan, batch: int | None, repeats: int) -> dict:
-    """The fastest of ``repeats`` sweeps (a busy machine only ever slows a pass down)."""
-    walls = []
+    """The fastest of ``repeats`` sweeps (a busy machine only ever slows a pass down), with
+    the CPU it took: ``cores_used`` = CPU / wall shows how much of the machine it got."""
+    passes = []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as d:
+            c0 = cpu_now(cluster)
             t0 = time.perf_counter()
             res = run_sweep(plan, Path(d), run_point, cluster=cluster, batch=batch,
                             progress=False)
-            walls.append(time.perf_counter() - t0)
+            wall = time.perf_counter() - t0
+            passes.append((wall, cpu_now(cluster) - c0))
         assert res.ran == plan.size() and not res.failed
     from ssmr_tools.sweep import auto_batch
 
-    return {"workers": cluster.n_workers, "wall_s": min(walls), "wall_s_all": walls,
-            "runs_per_s": plan.size() / min(walls),
+    wall, cpu = min(passes)
+    return {"workers": cluster.n_workers, "wall_s": wall, "wall_s_all": [w for w, _ in passes],
+            "runs_per_s": plan.size() / wall, "cpu_s": cpu, "cores_used": cpu / wall,
+            "cpu_ms_per_run": 1e3 * cpu / plan.size(),
             "batch": batch or auto_batch(plan.size(), cluster.n_workers)}
 
 
@@ -191,10 +204,16 @@ def main(argv: list[str] | None = None) -> int:
                 res["tune"] = tuner(cluster, args.trials, args.runs_per_trial, args.duration,
                                     before["runs_per_s"])
     after = serial(plan)
-    base = max(before["runs_per_s"], after["runs_per_s"])
-    res["serial"] = {"before": before, "after": after, "runs_per_s": base}
+    best = max(before, after, key=lambda p: p["runs_per_s"])
+    base = best["runs_per_s"]
+    cpu_base = min(before["cpu_ms_per_run"], after["cpu_ms_per_run"])
+    res["serial"] = {"before": before, "after": after, "runs_per_s": base,
+                     "cpu_ms_per_run": cpu_base}
     for d in res["dask"].values():
         d["ratio_to_serial"] = d["runs_per_s"] / base
+        # CPU per run against the serial loop's: Dask's cost, whatever share of the
+        # machine the pass got.
+        d["cpu_ratio_to_serial"] = d["cpu_ms_per_run"] / cpu_base
     res["scaling_2_vs_1"] = res["dask"]["2"]["runs_per_s"] / res["dask"]["1"]["runs_per_s"]
     res["batching_gain_2_workers"] = (res["dask"]["2"]["runs_per_s"]
                                       / res["dask"]["2_batch1"]["runs_per_s"])
@@ -214,17 +233,20 @@ def show(r: dict) -> None:
     print(f"{m['cpu']}, {m['cores']} cores, load {m['loadavg_at_start'][0]:.2f} -> "
           f"{m['loadavg_at_end'][0]:.2f}; {c['runs']} runs of {c['duration_s']:g} s "
           f"({c['params']}, 2 kHz)")
-    print(f"{'':34}{'runs/s':>9}{'x serial':>10}  notes")
-    print(f"{'serial, in process (baseline)':34}{s['runs_per_s']:9.2f}{1.0:10.2f}  "
-          f"{s['before']['runs_per_s']:.2f} before, {s['after']['runs_per_s']:.2f} after (the"
-          " faster counts); "
-          f"{s['before']['ms_per_run']:.1f} ms per run")
+    print(f"{'':34}{'runs/s':>9}{'x serial':>10}{'cores':>7}{'CPU/run':>9}  notes")
+    print(f"{'serial, in process (baseline)':34}{s['runs_per_s']:9.2f}{1.0:10.2f}"
+          f"{max(s['before']['cores_used'], s['after']['cores_used']):7.2f}"
+          f"{1.0:9.2f}  {s['before']['runs_per_s']:.2f} before, {s['after']['runs_per_s']:.2f}"
+          f" after (the faster counts); {s['cpu_ms_per_run']:.1f} ms CPU per run")
     for k, label in (("1", "Dask, 1 worker"), ("2", "Dask, 2 workers"),
                      ("2_batch1", "Dask, 2 workers, 1 run per task")):
         d = r["dask"][k]
         note = (f"batch {d['batch']}" + (f", cluster start {d['cluster_start_s']:.2f} s (once)"
                                           if "cluster_start_s" in d else ""))
-        print(f"{label:34}{d['runs_per_s']:9.2f}{d['ratio_to_serial']:10.2f}  {note}")
+        print(f"{label:34}{d['runs_per_s']:9.2f}{d['ratio_to_serial']:10.2f}"
+              f"{d['cores_used']:7.2f}{d['cpu_ratio_to_serial']:9.2f}  {note}")
+    print("(cores: CPU s per wall s the pass got; CPU/run: CPU per run, workers + client +"
+          " scheduler, against the serial loop's)")
     print(f"scaling 2 vs 1 worker: {r['scaling_2_vs_1']:.2f}x; batching gain on 2 workers: "
           f"{r['batching_gain_2_workers']:.2f}x")
     o = r["overhead"]

@@ -198,7 +198,8 @@ def headlines(name: str, data: dict) -> list[tuple[str, str, str]]:
             d = data["dask"][k]
             rows.append((f"sweep on Dask, {label} (runs/s)", f"{d['runs_per_s']:.1f}",
                          f"serial in-process {base:.1f} runs/s: {d['ratio_to_serial']:.2f}x"
-                         f" (batch {d['batch']})"))
+                         f" (batch {d['batch']}; {d['cores_used']:.2f} cores used, CPU per run"
+                         f" {d['cpu_ratio_to_serial']:.2f}x serial)"))
         rows.append(("sweep scaling, 2 vs 1 worker", f"{data['scaling_2_vs_1']:.2f}x",
                      f"cluster start {data['dask']['2']['cluster_start_s']:.1f} s, once"))
         o = data["overhead"]
