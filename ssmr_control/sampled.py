@@ -29,22 +29,21 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    from .params import ControllerParams
-    from .stabilizer import Output
+from ssmr_common.jit import jitable
 
-#: (z3 after the step, v_x, omega) of a plan; (v_x, omega, phi, z3 residual) of a solution.
-Step = tuple[float, float, float]
-Plan = tuple[float, float, float, float]
+if TYPE_CHECKING:
+    from .law import LawConsts
 
 _PHI_MAX = 0.5 * math.pi  # largest oscillator step per sample (rad)
 _TURN_MAX = 0.75 * math.pi  # largest heading change per sample (rad): v_x stays defined
 
 
+@jitable
 def _z3_next(phi: float, h: float, xi1: float, xi2: float, psi1n: float, psi2n: float,
              decay: float, x1: float, x2: float, w: float, z1: float,
-             z2: float) -> Step | None:
-    """(z3 after the step, v_x, omega) of the plan with oscillator step ``phi``."""
+             z2: float) -> tuple[bool, float, float, float]:
+    """``(ok, z3 after the step, v_x, omega)`` of the plan with oscillator step ``phi``
+    (not ok: the heading would turn more than ``_TURN_MAX`` in one period)."""
     c = math.cos(phi)
     s = math.sin(phi)
     xd1 = psi1n * (c * xi1 - s * xi2)
@@ -53,7 +52,7 @@ def _z3_next(phi: float, h: float, xi1: float, xi2: float, psi1n: float, psi2n: 
     x2n = xd2 + decay * z2
     turn = x1n - x1  # omega h
     if abs(turn) > _TURN_MAX:
-        return None
+        return False, 0.0, 0.0, 0.0
     ct = math.cos(turn)
     st = math.sin(turn)
     if abs(turn) > 1e-6:
@@ -65,138 +64,137 @@ def _z3_next(phi: float, h: float, xi1: float, xi2: float, psi1n: float, psi2n: 
     v_x = (x2n - ct * x2 + st * w) / (h * sinc)
     wn = st * x2 + ct * w + v_x * h * cosc
     x3n = -x1n * x2n + 2.0 * wn
-    return x3n - xd1 * x2n + xd2 * x1n, v_x, turn / h
+    return True, x3n - xd1 * x2n + xd2 * x1n, v_x, turn / h
 
 
-def _solve(h: float, p: ControllerParams, tau: float, g0: tuple[float, float], xi1: float,
-           xi2: float, x1: float, x2: float, w: float, z1: float, z2: float,
-           z3: float) -> Plan | None:
-    """The plan ``(v_x, omega, phi, z3 residual)`` for a step ``h`` of scaled time, or None.
+@jitable
+def _solve(h: float, c: LawConsts, tau: float, g10: float, g20: float, db: float,
+           xi1: float, xi2: float, x1: float, x2: float, w: float, z1: float, z2: float,
+           z3: float) -> tuple[bool, float, float, float, float]:
+    """The plan ``(ok, v_x, omega, phi, z3 residual)`` for a step ``h`` of scaled time.
 
-    ``g0``: ``psi_i(0) - eps_i`` of the current start (44).
+    ``g10, g20``: ``psi_i(0) - eps_i`` of the current start (44); ``db``: the z3 dead band.
     """
-    e1, e2, e3 = p.epsilon
-    psi1n = g0[0] * math.exp(-p.alpha[0] * (tau + h)) + e1
-    psi2n = g0[1] * math.exp(-p.alpha[1] * (tau + h)) + e2
-    decay = math.exp(-p.k1 * h)
-    g = p.k2 + p.rho * p.rho / (p.rho * abs(z3) + e3)
-    if p.z3_bandwidth > 0.0:
-        g = min(g, p.z3_bandwidth)
-    db = p.z3_deadband
+    psi1n = g10 * math.exp(-c.a1 * (tau + h)) + c.e1
+    psi2n = g20 * math.exp(-c.a2 * (tau + h)) + c.e2
+    decay = math.exp(-c.k1 * h)
+    g = c.k2 + c.rho * c.rho / (c.rho * abs(z3) + c.e3)
+    if c.z3_bandwidth > 0.0:
+        g = min(g, c.z3_bandwidth)
     if db == 0.0:
         target = math.exp(-g * h) * z3
     else:  # only the part outside the dead band decays
         target = z3 - (1.0 - math.exp(-g * h)) * math.copysign(max(abs(z3) - db, 0.0), z3)
 
-    def resid(phi: float) -> tuple[float, Step] | None:
-        r = _z3_next(phi, h, xi1, xi2, psi1n, psi2n, decay, x1, x2, w, z1, z2)
-        return None if r is None else (r[0] - target, r)
-
     # The root nearest to phi = 0 (the smallest oscillator step): scan outwards for a sign
     # change, then refine it by Illinois regula falsi. No root within the bound: the
     # best phi of the scan (the z3 target is then not met this period).
-    f0 = resid(0.0)
-    if f0 is None:
-        return None
-    best: tuple[float, float, tuple[float, Step]] = (abs(f0[0]), 0.0, f0)
-    bracket: tuple[float, float, float, float] | None = None
-    prev: dict[int, tuple[float, tuple[float, Step]]] = {1: (0.0, f0), -1: (0.0, f0)}
+    ok, z3n, v0, w0 = _z3_next(0.0, h, xi1, xi2, psi1n, psi2n, decay, x1, x2, w, z1, z2)
+    if not ok:
+        return False, 0.0, 0.0, 0.0, 0.0
+    f0 = z3n - target
+    best_err, best_phi, best_f, best_v, best_w = abs(f0), 0.0, f0, v0, w0
+    found = False
+    a = fa = b = fb = 0.0
+    prev_phi_p, prev_f_p, prev_phi_m, prev_f_m = 0.0, f0, 0.0, f0  # last point each way
     n = 12
     for k in range(1, n + 1):
         for sgn in (1, -1):
             phi = sgn * _PHI_MAX * k / n
-            r = resid(phi)
-            if r is None:
+            ok, z3n, vk, wk = _z3_next(phi, h, xi1, xi2, psi1n, psi2n, decay, x1, x2, w, z1, z2)
+            if not ok:
                 continue
-            if abs(r[0]) < best[0]:
-                best = (abs(r[0]), phi, r)
-            p_phi, p_r = prev[sgn]
-            if (p_r[0] > 0.0) != (r[0] > 0.0):
-                bracket = (p_phi, p_r[0], phi, r[0])
+            f = z3n - target
+            if abs(f) < best_err:
+                best_err, best_phi, best_f, best_v, best_w = abs(f), phi, f, vk, wk
+            p_phi, p_f = (prev_phi_p, prev_f_p) if sgn > 0 else (prev_phi_m, prev_f_m)
+            if (p_f > 0.0) != (f > 0.0):
+                a, fa, b, fb = p_phi, p_f, phi, f
+                found = True
                 break
-            prev[sgn] = (phi, r)
-        if bracket:
+            if sgn > 0:
+                prev_phi_p, prev_f_p = phi, f
+            else:
+                prev_phi_m, prev_f_m = phi, f
+        if found:
             break
-    if bracket:
+    if found:
         # Illinois regula falsi: one evaluation per step; an end kept twice in a row has its
         # residual halved, so the bracket cannot stall on one side.
-        a, fa, b, fb = bracket
         side = 0
         for _ in range(120):
             m = b - fb * (b - a) / (fb - fa)
             if not min(a, b) < m < max(a, b):
                 m = 0.5 * (a + b)
-            rm = resid(m)
-            if rm is None:
+            ok, z3n, vm, wm = _z3_next(m, h, xi1, xi2, psi1n, psi2n, decay, x1, x2, w, z1, z2)
+            if not ok:
                 break
-            if abs(rm[0]) < best[0]:
-                best = (abs(rm[0]), m, rm)
-            if abs(rm[0]) < 1e-13 or abs(b - a) < 1e-13:
+            fm = z3n - target
+            if abs(fm) < best_err:
+                best_err, best_phi, best_f, best_v, best_w = abs(fm), m, fm, vm, wm
+            if abs(fm) < 1e-13 or abs(b - a) < 1e-13:
                 break
-            if (rm[0] > 0.0) == (fb > 0.0):
-                b, fb = m, rm[0]
+            if (fm > 0.0) == (fb > 0.0):
+                b, fb = m, fm
                 if side == -1:
                     fa *= 0.5
                 side = -1
             else:
-                a, fa = m, rm[0]
+                a, fa = m, fm
                 if side == 1:
                     fb *= 0.5
                 side = 1
-    err, phi, (f, (_, v_x, omega)) = best
-    return v_x, omega, phi, f
+    return True, best_v, best_w, best_phi, best_f
 
 
-def plan_sampled(p: ControllerParams, out: Output, tau: float, g0: tuple[float, float],
-                 xi1: float, xi2: float, x1: float, x2: float, w: float, z1: float, z2: float,
-                 z3: float, T: float) -> tuple[float, float]:
-    """Fill ``out`` with the sampled-data command; returns ``(h, phi)`` to advance by."""
+@jitable
+def _fits(c: LawConsts, ok: bool, v_nom: float, w_nom: float, h: float, T: float) -> bool:
+    """The plan's command, scaled to ``kappa = h / T``, meets (47)-(50) and the limits."""
+    if not ok:
+        return False
+    k = h / T
+    v, om = k * v_nom, k * w_nom
+    # (47)-(50): 'paper' scales eta by kappa = 1/s, s = |v_x omega| / Gamma of the plan,
+    # so kappa s <= 1, i.e. kappa |v_x omega| <= Gamma; 'sqrt' makes the command's own
+    # product meet Gamma: kappa^2 |v_x omega| <= Gamma.
+    if c.scaling == 0 and k * abs(v_nom * w_nom) > c.gamma:
+        return False
+    if c.scaling == 1 and abs(v * om) > c.gamma:
+        return False
+    if c.v_max > 0.0 and abs(v) > c.v_max:
+        return False
+    return not (c.omega_max > 0.0 and abs(om) > c.omega_max)
 
-    def fits(plan: Plan | None, h: float) -> bool:
-        if plan is None:
-            return False
-        k = h / T
-        v, om = k * plan[0], k * plan[1]
-        # (47)-(50): 'paper' scales eta by kappa = 1/s, s = |v_x omega| / Gamma of the plan,
-        # so kappa s <= 1, i.e. kappa |v_x omega| <= Gamma; 'sqrt' makes the command's own
-        # product meet Gamma: kappa^2 |v_x omega| <= Gamma.
-        if p.scaling == "paper" and k * abs(plan[0] * plan[1]) > p.gamma:
-            return False
-        if p.scaling == "sqrt" and abs(v * om) > p.gamma:
-            return False
-        if p.v_max > 0.0 and abs(v) > p.v_max:
-            return False
-        return not (p.omega_max > 0.0 and abs(om) > p.omega_max)
 
+@jitable
+def plan_sampled(c: LawConsts, tau: float, g10: float, g20: float, db: float, xi1: float,
+                 xi2: float, x1: float, x2: float, w: float, z1: float, z2: float, z3: float,
+                 T: float) -> tuple[float, float, float, float, float]:
+    """The sampled-data command: ``(h, phi, v_x, omega, z3 residual)``, the step of scaled
+    time and of the oscillator to advance by and the nominal command (the robot gets
+    ``h / T`` times it)."""
     h = T
-    plan = _solve(h, p, tau, g0, xi1, xi2, x1, x2, w, z1, z2, z3)
-    if not fits(plan, h):
+    ok, v, om, phi, res = _solve(h, c, tau, g10, g20, db, xi1, xi2, x1, x2, w, z1, z2, z3)
+    if not _fits(c, ok, v, om, h, T):
         # The command grows with h: bisect (in log h) for the largest step that fits.
-        lo, hi = 0.0, math.log(T)
+        hi = math.log(T)
         lo = hi - 12.0
-        ok: tuple[float, Plan] | None = None
+        found = False
         for _ in range(18):
             mid = 0.5 * (lo + hi)
             hm = math.exp(mid)
-            pm = _solve(hm, p, tau, g0, xi1, xi2, x1, x2, w, z1, z2, z3)
-            if pm is not None and fits(pm, hm):
-                lo, ok = mid, (hm, pm)
+            okm, vm, omm, phim, resm = _solve(hm, c, tau, g10, g20, db, xi1, xi2, x1, x2, w,
+                                              z1, z2, z3)
+            if _fits(c, okm, vm, omm, hm, T):
+                lo = mid
+                found = True
+                h, v, om, phi, res = hm, vm, omm, phim, resm
             else:
                 hi = mid
-        if ok is None:
+        if not found:
             h = math.exp(lo)
-            plan = _solve(h, p, tau, g0, xi1, xi2, x1, x2, w, z1, z2, z3) or (0.0, 0.0, 0.0, 0.0)
-        else:
-            h, plan = ok
-    assert plan is not None  # fits(plan) held, which None never does
-    v_x, omega, phi, residual = plan
-    kappa = h / T
-    out.v_x_nominal = v_x
-    out.omega_nominal = omega
-    out.v_x = kappa * v_x
-    out.omega = kappa * omega
-    out.s = abs(v_x * omega) / p.gamma
-    out.kappa = kappa
-    out.u_omega = phi / h
-    out.z3_residual = residual
-    return h, phi
+            ok, v, om, phi, res = _solve(h, c, tau, g10, g20, db, xi1, xi2, x1, x2, w, z1,
+                                         z2, z3)
+            if not ok:
+                v, om, phi, res = 0.0, 0.0, 0.0, 0.0
+    return h, phi, v, om, res

@@ -22,11 +22,31 @@ import math
 from dataclasses import dataclass
 
 from ssmr_common.angles import wrap
-from ssmr_control.stabilizer import Output
 
 
 def _clip(v: float, lim: float) -> float:
     return max(-lim, min(lim, v))
+
+
+@dataclass
+class Output:
+    """A peer's command, with the fields of the stabilizer's that the offline loop records."""
+
+    v_x: float = 0.0
+    omega: float = 0.0
+    v_x_nominal: float = 0.0
+    omega_nominal: float = 0.0
+    s: float = 0.0
+    kappa: float = 1.0
+    z1: float = 0.0
+    z2: float = 0.0
+    z3: float = 0.0
+    psi1: float = 0.0
+    psi2: float = 0.0
+    xi1: float = 0.0
+    xi2: float = 0.0
+    u_omega: float = 0.0
+    tau_s: float = 0.0
 
 
 @dataclass(frozen=True)

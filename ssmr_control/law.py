@@ -1,0 +1,423 @@
+"""The stabilizer as plain functions over floats: one source for Python and for numba.
+
+The law of Kozlowski and Pazderski and its extensions, written in the subset that numba
+compiles (floats, ints, bools and NamedTuples of them, no classes): :class:`LawConsts` (the
+parameters, built once from a :class:`~ssmr_control.params.ControllerParams`),
+:class:`LawState` (the oscillator, the scaled time, the mode) and :class:`Command` (one
+sample's command and internals). :class:`ssmr_control.stabilizer.Stabilizer` wraps them for
+the node; the offline closed loop calls them from compiled code
+(:mod:`ssmr_tools.closed_loop`). Each function is marked ``@jitable``: called from Python it
+is itself, at the cost of a Python call.
+
+Per sample::
+
+    s, cmd = law_compute(c, s, cmd, X, Y, theta, T)   # the command for the pose (T: hold time)
+    ...hold cmd.v_x, cmd.omega for T...
+    s = law_advance(s, T)                              # exact update of xi and tau_s
+
+``law_compute`` evaluates, with the derivatives taken in scaled time (the pitfall of the
+notes: they are d/d tau_s, not d/dt): the transformation (21)-(22) and ``z`` of (30);
+``u_omega`` of (33), then ``u`` of (32) (``x_d*'`` needs ``u_omega``); ``(v_x, omega)`` from
+``u`` (inverse of (23)); the scaling (47)-(50) in its corrected reading ``kappa = min(1,
+1/s)`` with ``s = |v_x omega| / Gamma`` (48) (or ``1/sqrt(s)``), also bounded by ``v_max``
+and ``omega_max``; the command is ``kappa * eta``. With ``discretization: sampled`` the
+command comes from :mod:`ssmr_control.sampled` instead. ``law_advance`` integrates (29) and
+(49) exactly under the zero-order hold: ``tau_s += kappa T`` and ``xi`` rotates by
+``kappa u_omega T`` (51).
+
+The extensions, each off by default (the paper's law then runs unchanged, bit for bit):
+
+* ``psi0_from_error``: at each (re)start ``xi0`` and ``psi_i(0)`` are fitted to the error:
+  ``Psi(0) xi(0) = x*(0)`` (``z*(0) = 0``: the robot does not first drive ``psi20`` just to
+  meet the oscillator), with room for the sweep that ``x3`` needs, ``psi1 psi2 pi >= |x3|``
+  (the area rule of the notes: half a cycle sweeps ``psi1 psi2 pi``). ``psi0`` is then
+  ``[swing, reach]``: the heading swing (rad) of a sweep and the largest ``psi2`` (m) a sweep
+  may take.
+* ``initial_rotation_tolerance``: when the goal's bearing is farther off than this (and the
+  goal farther than the align radius), the law first runs toward a goal at the current
+  position facing the goal (or facing away from it, whichever turns less): a pure rotation
+  (aligning); then toward the goal's position, still facing it (approaching); within the
+  approach radius, toward the goal itself (tracking). The chained form moves a heading
+  change far from the goal along an arc around it; turned first, the rest is a drive and a
+  final turn.
+* ``z3_deadband``: the z3 loop (33) acts on ``z3`` outside ``[-d, d]`` only (doubled once the
+  schedule is spent, where a sweep at amplitude eps would only chatter).
+* ``goal_tolerance`` / ``reengage_tolerance``: a goal checker with hysteresis. Inside the
+  first (and slow), the command is zero (holding); pushed outside the second, the law
+  restarts. A schedule that ran out short of the goal (z3 stays out of twice its band) also
+  restarts.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from ssmr_common.angles import wrap
+from ssmr_common.jit import jitable
+
+from .params import ControllerParams
+from .sampled import plan_sampled
+
+TRACKING = 0  #: the law (21)-(33) drives the robot to the goal
+HOLDING = 1  #: inside goal_tolerance: zero command until pushed out of reengage_tolerance
+ALIGNING = 2  #: the law turns the robot in place to face the goal (initial rotation)
+APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
+MODE_NAMES = ("tracking", "holding", "aligning", "approaching")
+
+SCALING_CODES = {"paper": 0, "sqrt": 1, "none": 2}
+_SPENT = math.log(100.0)  # alpha tau past which the schedule (44) is within 1 % of eps
+_PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
+_HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
+
+
+class LawConsts(NamedTuple):
+    """A :class:`ControllerParams` as plain numbers (:func:`law_consts`)."""
+
+    gx: float  # goal (m, m, rad)
+    gy: float
+    gth: float
+    gamma: float
+    rho: float
+    k1: float
+    k2: float
+    e1: float  # epsilon
+    e2: float
+    e3: float
+    a1: float  # alpha
+    a2: float
+    p01: float  # psi0 (or [swing, reach] with from_error)
+    p02: float
+    xi01: float  # xi0
+    xi02: float
+    scaling: int  # SCALING_CODES
+    v_max: float
+    omega_max: float
+    sampled: bool  # discretization 'sampled'
+    z3_bandwidth: float
+    from_error: bool  # psi0_from_error
+    deadband: float  # z3_deadband
+    rotation_tol: float  # initial_rotation_tolerance
+    holds: bool
+    tol_xy: float  # goal_tolerance
+    tol_yaw: float
+    re_xy: float  # reengage_tolerance
+    re_yaw: float
+
+
+class LawState(NamedTuple):
+    """The controller's state between samples."""
+
+    xi1: float  # the oscillator (29), a unit vector
+    xi2: float
+    tau: float  # scaled time tau_s (49) since the start (s)
+    th_err: float  # theta~, unwrapped across the +-pi cut
+    th_prev: float  # the heading of the last sample
+    has_th: bool  # th_err is defined (false right after a start)
+    rate: float  # phase of xi to advance per second of real time (kappa u_omega)
+    dtau: float  # kappa: scaled time per second of real time
+    g10: float  # psi_i(0) - eps_i of this start (44)
+    g20: float
+    lgx: float  # the goal the law runs to (the initial rotation has its own)
+    lgy: float
+    lgth: float
+    mode: int
+    fresh: bool  # fit at the next sample (it needs the pose)
+    outside: int  # samples in a row with z3 outside twice its band, the schedule spent
+
+
+class Command(NamedTuple):
+    """One sample's command and internals (for diagnostics and recording)."""
+
+    v_x: float  # saturated command kappa * v_x (m/s)
+    omega: float  # saturated command kappa * omega (rad/s)
+    v_x_nominal: float  # eta before scaling (in scaled time)
+    omega_nominal: float
+    s: float  # (48)
+    kappa: float  # (50), corrected
+    x1: float
+    x2: float
+    x3: float
+    z1: float
+    z2: float
+    z3: float
+    psi1: float
+    psi2: float
+    xi1: float
+    xi2: float
+    u_omega: float  # (33), per unit of scaled time (rad)
+    tau_s: float  # (49) (s)
+    theta_err: float  # unwrapped theta~ (rad)
+    z3_residual: float  # sampled law: z3(+) minus its target (0: met exactly)
+    mode: int  # TRACKING, HOLDING, ALIGNING or APPROACHING
+
+    @property
+    def saturated(self) -> bool:
+        return self.kappa < 1.0
+
+
+#: The command before any sample: at rest, kappa 1.
+IDLE = Command(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+               0.0, 0.0, 0.0, 0.0, TRACKING)
+
+
+def law_consts(p: ControllerParams) -> LawConsts:
+    """The :class:`LawConsts` of validated parameters."""
+    return LawConsts(
+        float(p.goal[0]), float(p.goal[1]), float(p.goal[2]), float(p.gamma), float(p.rho),
+        float(p.k1), float(p.k2), float(p.epsilon[0]), float(p.epsilon[1]),
+        float(p.epsilon[2]), float(p.alpha[0]), float(p.alpha[1]), float(p.psi0[0]),
+        float(p.psi0[1]), float(p.xi0[0]), float(p.xi0[1]), SCALING_CODES[p.scaling],
+        float(p.v_max), float(p.omega_max), p.discretization == "sampled",
+        float(p.z3_bandwidth), bool(p.psi0_from_error), float(p.z3_deadband),
+        float(p.initial_rotation_tolerance), bool(p.holds), float(p.goal_tolerance[0]),
+        float(p.goal_tolerance[1]), float(p.reengage_tolerance[0]),
+        float(p.reengage_tolerance[1]))
+
+
+# -- state -------------------------------------------------------------------------------------
+@jitable
+def law_reset(c: LawConsts) -> LawState:
+    """Restart: the oscillator and the gain schedule from the parameters (a new goal, a stop,
+    a time jump); with ``psi0_from_error`` or the initial rotation, fitted at the next sample."""
+    return LawState(c.xi01, c.xi02, 0.0, 0.0, 0.0, False, 0.0, 1.0, c.p01, c.p02, c.gx, c.gy,
+                    c.gth, TRACKING, c.from_error or c.rotation_tol > 0.0, 0)
+
+
+@jitable
+def law_advance(s: LawState, T: float) -> LawState:
+    """Integrate (29) and (49) exactly over ``T`` seconds of held command."""
+    if T <= 0.0:
+        return s
+    phase = s.rate * T
+    c = math.cos(phase)
+    sn = math.sin(phase)
+    return LawState(c * s.xi1 - sn * s.xi2, sn * s.xi1 + c * s.xi2, s.tau + s.dtau * T,
+                    s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10, s.g20, s.lgx, s.lgy,
+                    s.lgth, s.mode, s.fresh, s.outside)
+
+
+@jitable
+def _with(s: LawState, mode: int, lgx: float, lgy: float, lgth: float, fresh: bool,
+          outside: int) -> LawState:
+    return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
+                    s.g20, lgx, lgy, lgth, mode, fresh, outside)
+
+
+@jitable
+def _fit(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawState:
+    """A new start toward the state's goal: scaled time 0, and with ``psi0_from_error``
+    ``xi0`` and ``psi_i(0)`` from the error (see the module docstring)."""
+    xi1, xi2, g10, g20 = s.xi1, s.xi2, s.g10, s.g20
+    if c.from_error:
+        x1 = wrap(theta - s.lgth)
+        cs, sn = math.cos(theta), math.sin(theta)
+        ex, ey = X - s.lgx, Y - s.lgy
+        x2 = cs * ex + sn * ey
+        x3 = -x1 * x2 + 2.0 * (sn * ex - cs * ey)
+        # The heading swing of a sweep when x3 needs one, else just what x1 needs; psi2 so
+        # that half a cycle sweeps x3 (psi1 psi2 pi = |x3|), within reach, or x2 needs.
+        psi1 = max(abs(x1), c.p01) if abs(x3) > c.deadband else abs(x1)
+        psi1 = max(psi1, c.e1)
+        psi2 = max(abs(x2), min(abs(x3) / (math.pi * psi1), c.p02), c.e2)
+        n = math.hypot(x1 / psi1, x2 / psi2)
+        if n > 1.0:  # x* outside that ellipse: grow it to pass through x*
+            psi1 *= n
+            psi2 *= n
+            n = 1.0
+        if n > 1e-9:  # the point of the ellipse in x*'s direction: z*(0) = 0 when n = 1
+            xi1, xi2 = x1 / (psi1 * n), x2 / (psi2 * n)
+        else:
+            xi1, xi2 = c.xi01, c.xi02
+        g10, g20 = psi1 - c.e1, psi2 - c.e2
+    return LawState(xi1, xi2, 0.0, 0.0, s.th_prev, False, s.rate, s.dtau, g10, g20, s.lgx,
+                    s.lgy, s.lgth, s.mode, s.fresh, 0)
+
+
+@jitable
+def align_radius(c: LawConsts) -> float:
+    """Farther than this at a (re)start, the robot first turns to face the goal (m).
+
+    A sweep's lateral effect (psi2 per radian) is swamped by the skid of a turning skid-steer
+    (up to ``a omega``, or ``2 a`` per radian in x3) unless psi2 is well above the axle offset:
+    so even a few centimetres are left to turn-drive-turn, not to a sweep.
+    """
+    return max(2.0 * c.tol_xy, 2.0 * c.e2)
+
+
+@jitable
+def approach_radius(c: LawConsts) -> float:
+    """The approach ends this close to the goal (m): the law then takes the goal's heading
+    too (the re-engage radius: what the hold would tolerate a push to)."""
+    return max(c.re_xy, 2.0 * c.e2)
+
+
+@jitable
+def _start(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawState:
+    """First sample after a restart: the initial rotation if due, the oscillator fit."""
+    mode, lgx, lgy, lgth = TRACKING, c.gx, c.gy, c.gth
+    if c.rotation_tol > 0.0 and math.hypot(c.gx - X, c.gy - Y) > align_radius(c):
+        # Face the goal, or put it straight behind, whichever turns less.
+        bearing = wrap(math.atan2(c.gy - Y, c.gx - X) - theta)
+        turn = bearing if abs(bearing) <= 0.5 * math.pi else wrap(bearing + math.pi)
+        if abs(turn) > c.rotation_tol:
+            mode, lgx, lgy, lgth = ALIGNING, X, Y, theta + turn
+    return _fit(c, _with(s, mode, lgx, lgy, lgth, False, 0), X, Y, theta)
+
+
+@jitable
+def _spent(c: LawConsts, s: LawState) -> bool:
+    return s.tau * min(c.a1, c.a2) > _SPENT
+
+
+@jitable
+def deadband(c: LawConsts, s: LawState) -> float:
+    """The z3 dead band: doubled once the schedule is spent, where a sweep at amplitude eps
+    would only chatter (twice the band restarts the oscillator instead)."""
+    if c.deadband > 0.0 and c.from_error and _spent(c, s):
+        return 2.0 * c.deadband
+    return c.deadband
+
+
+@jitable
+def kappa_of(c: LawConsts, v_x: float, omega: float) -> tuple[float, float]:
+    """(48), (50) corrected: ``kappa = min(1, 1/s)`` (or ``1/sqrt(s)``), with v/omega limits."""
+    s = abs(v_x * omega) / c.gamma
+    kappa = 1.0
+    if s > 1.0:
+        if c.scaling == 0:
+            kappa = 1.0 / s
+        elif c.scaling == 1:
+            kappa = 1.0 / math.sqrt(s)
+    if c.v_max > 0.0 and abs(v_x) * kappa > c.v_max:
+        kappa = c.v_max / abs(v_x)
+    if c.omega_max > 0.0 and abs(omega) * kappa > c.omega_max:
+        kappa = c.omega_max / abs(omega)
+    return kappa, s
+
+
+# -- one sample ------------------------------------------------------------------------------
+@jitable
+def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
+                period: float) -> tuple[LawState, Command]:
+    """The command for the pose ``(X, Y, theta)`` (odom frame) at state ``s``; ``prev`` is the
+    last sample's command. ``period`` is the hold time expected for this command (only the
+    sampled-data law uses it; <= 0: unknown, the paper's law as sampled)."""
+    if c.holds:
+        dist = math.hypot(X - c.gx, Y - c.gy)
+        yaw = abs(wrap(theta - c.gth))
+        if s.mode == HOLDING:
+            if dist <= c.re_xy and yaw <= c.re_yaw:
+                return _hold(s, prev)
+            s = law_reset(c)  # pushed out: start again from here
+        elif (dist <= c.tol_xy and yaw <= c.tol_yaw
+              and abs(prev.v_x) * _HOLD_LEAD <= c.tol_xy
+              and abs(prev.omega) * _HOLD_LEAD <= c.tol_yaw):
+            # Inside, and the last command would not carry the robot out of it while it
+            # stops (a pose sampled mid-swing is not a stop).
+            return _hold(_with(s, HOLDING, s.lgx, s.lgy, s.lgth, s.fresh, s.outside), prev)
+    if s.fresh:
+        s = _start(c, s, X, Y, theta)
+    elif s.mode == ALIGNING:
+        if abs(wrap(theta - s.lgth)) <= 0.5 * c.rotation_tol:
+            # Facing the goal: drive to it, still facing it.
+            s = _fit(c, _with(s, APPROACHING, c.gx, c.gy, s.lgth, False, 0), X, Y, theta)
+    elif s.mode == APPROACHING:
+        if math.hypot(X - c.gx, Y - c.gy) <= approach_radius(c):
+            # There: the law to the goal, heading and all.
+            s = _fit(c, _with(s, TRACKING, c.gx, c.gy, c.gth, False, 0), X, Y, theta)
+    elif c.from_error and c.deadband > 0.0 and _spent(c, s):
+        # The schedule has run down to eps with z3 still outside twice its band (the robot
+        # slid or was nudged on the way): start again from here once it stays so (noise
+        # alone does not restart it).
+        outside = s.outside + 1 if abs(prev.z3) > 2.0 * c.deadband else 0
+        s = _with(s, s.mode, s.lgx, s.lgy, s.lgth, s.fresh, outside)
+        if outside >= _PERSIST:
+            s = _start(c, law_reset(c), X, Y, theta)
+    return _law(c, s, X, Y, theta, period)
+
+
+@jitable
+def _hold(s: LawState, prev: Command) -> tuple[LawState, Command]:
+    """Zero command; the oscillator and the schedule stand still."""
+    held = LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, 0.0, 0.0, s.g10,
+                    s.g20, s.lgx, s.lgy, s.lgth, HOLDING, s.fresh, s.outside)
+    cmd = Command(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, prev.x1, prev.x2, prev.x3, prev.z1, prev.z2,
+                  prev.z3, prev.psi1, prev.psi2, prev.xi1, prev.xi2, 0.0, prev.tau_s,
+                  prev.theta_err, prev.z3_residual, HOLDING)
+    return held, cmd
+
+
+@jitable
+def _law(c: LawConsts, s: LawState, X: float, Y: float, theta: float,
+         period: float) -> tuple[LawState, Command]:
+    """(21)-(33), (44), (47)-(52) at state ``s``, toward the state's goal."""
+    # theta~ is kept continuous across the +-pi cut of the measured heading.
+    if s.has_th:
+        th_err = s.th_err + wrap(theta - s.th_prev)
+    else:
+        th_err = wrap(theta - s.lgth)
+
+    cs = math.cos(theta)
+    sn = math.sin(theta)
+    ex = X - s.lgx
+    ey = Y - s.lgy
+    x1 = th_err
+    x2 = cs * ex + sn * ey
+    w = sn * ex - cs * ey
+    x3 = -x1 * x2 + 2.0 * w  # (21)-(22)
+
+    tau = s.tau
+    g1 = s.g10 * math.exp(-c.a1 * tau)
+    g2 = s.g20 * math.exp(-c.a2 * tau)
+    psi1 = g1 + c.e1  # (44)
+    psi2 = g2 + c.e2
+    dpsi1 = -c.a1 * g1  # d psi / d tau_s
+    dpsi2 = -c.a2 * g2
+
+    xi1 = s.xi1
+    xi2 = s.xi2
+    xd1 = psi1 * xi1  # (28)
+    xd2 = psi2 * xi2
+    z1 = x1 - xd1  # (30)
+    z2 = x2 - xd2
+    z3 = x3 - xd1 * x2 + xd2 * x1
+    db = deadband(c, s)
+
+    residual = 0.0
+    if c.sampled and period > 0.0:
+        h, phi, v_nom, w_nom, residual = plan_sampled(
+            c, tau, s.g10, s.g20, db, xi1, xi2, x1, x2, w, z1, z2, z3, period)
+        kappa = h / period
+        v_x, omega = kappa * v_nom, kappa * w_nom
+        sat = abs(v_nom * w_nom) / c.gamma
+        u_omega = phi / h
+        dtau = h / period
+        rate = phi / period
+    else:
+        k1 = c.k1
+        rho = c.rho
+        # (33) with xi' Psi J Psi' xi = xi1 xi2 (psi2 psi1' - psi1 psi2') and
+        # x*' J x_d* = x2 xd1 - x1 xd2.
+        gain = c.k2 + rho * rho / (rho * abs(z3) + c.e3)
+        z3_act = z3 if db == 0.0 else math.copysign(max(abs(z3) - db, 0.0), z3)
+        u_omega = (
+            gain * z3_act
+            + xi1 * xi2 * (psi2 * dpsi1 - psi1 * dpsi2)
+            + 2.0 * k1 * (x2 * xd1 - x1 * xd2)
+        ) / (psi1 * psi2 * (xi1 * xi1 + xi2 * xi2))
+        # (32): u = -k1 z* + x_d*', with x_d*' = Psi' xi + u_omega Psi J xi.
+        u1 = -k1 * z1 + dpsi1 * xi1 - u_omega * psi1 * xi2
+        u2 = -k1 * z2 + dpsi2 * xi2 + u_omega * psi2 * xi1
+        v_nom = u2 + u1 * w  # inverse of (23)
+        w_nom = u1
+        kappa, sat = kappa_of(c, v_nom, w_nom)
+        v_x = kappa * v_nom  # (47)
+        omega = kappa * w_nom
+        dtau = kappa
+        rate = kappa * u_omega  # (51)
+    state = LawState(xi1, xi2, tau, th_err, theta, True, rate, dtau, s.g10, s.g20, s.lgx,
+                     s.lgy, s.lgth, s.mode, s.fresh, s.outside)
+    cmd = Command(v_x, omega, v_nom, w_nom, sat, kappa, x1, x2, x3, z1, z2, z3, psi1, psi2,
+                  xi1, xi2, u_omega, tau, th_err, residual, s.mode)
+    return state, cmd
