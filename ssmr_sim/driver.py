@@ -31,29 +31,39 @@ Use (offline runner and sim node alike)::
     m = drv.odometry(t)                  # measurement delivered at t
     drv.command(t, v_x, omega)           # time-stamped command in
     drv.advance(t + T)                   # integrate to the next odometry time
+
+:class:`RobotDriver` is a thin shell over functions of plain numbers that numba can compile
+into the offline loops (``@jitable``, :mod:`ssmr_common.jit`; :mod:`ssmr_sim.batch` drives
+them): :func:`driver_start`, :func:`driver_command`, :func:`driver_advance` (which steps the
+plant by :func:`plant_step`), :func:`odometry_status` and :func:`driver_odometry`. Their state
+is a :class:`DriverVec` and two flat ring buffers, ``queue`` (the commands on their way:
+arrival time, v_x, omega) and ``hist`` (the odometry samples kept for ``odom_delay``: time and
+6 values); the noise comes in as 6 draws per message (``random.Random(seed).gauss(0, 1)``,
+in the order X, Y, theta, v_x, v_y, omega), drawn live here and ahead of time offline.
 """
 
 from __future__ import annotations
 
 import math
 import random
-from collections import deque
 from dataclasses import replace
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple
 
+from ssmr_common.jit import jitable
+
+from .dynamic import dynamic_step
 from .params import SimParams
-from .plant import PlantState
+from .plant import MODEL_DYNAMIC, PlantConsts, PlantState, PlantVec, kinematic_step
 
 _EPS = 1e-9  # s: times closer than this are equal (grid arithmetic)
+QUEUE_STRIDE = 3  # a pending command in ``queue``: arrival time, v_x, omega
+HIST_STRIDE = 7  # an odometry sample in ``hist``: time, X, Y, theta, v_x, v_y, omega
+NOISE_DRAWS = 6  # Gaussian draws per odometry message
 
-
-class Plant(Protocol):
-    state: PlantState
-    step_twist: tuple[float, float]
-
-    def reset(self, X: float = 0.0, Y: float = 0.0, theta: float = 0.0) -> None: ...
-
-    def step(self, v_x: float, omega: float, dt: float) -> PlantState: ...
+# odometry_status codes
+ODOM_OK = 0
+ODOM_AHEAD = 1  # t is ahead of the plant
+ODOM_TOO_OLD = 2  # t - odom_delay is before the kept history
 
 
 class Odometry(NamedTuple):
@@ -68,6 +78,94 @@ class Odometry(NamedTuple):
     omega: float
 
 
+class DriverConsts(NamedTuple):
+    """The driver's conditions and time grid as plain numbers (:func:`driver_consts`)."""
+
+    odom_period: float  # T (s)
+    substeps: int  # plant steps per odometry period
+    dt: float  # plant step T / substeps (s)
+    cmd_delay: float  # (s)
+    odom_delay: float  # (s)
+    keep: float  # span of the odometry history (s)
+    limited: bool  # any velocity or acceleration limit
+    encoders: bool  # odometry_source 'encoders'
+    noisy: bool  # any odometry noise
+    trivial: bool  # nothing on: the plain zero-order hold
+    linear_max_velocity: float
+    linear_max_acceleration: float
+    angular_max_velocity: float
+    angular_max_acceleration: float
+    noise_position: float
+    noise_heading: float
+    noise_linear: float
+    noise_angular: float
+
+
+class DriverVec(NamedTuple):
+    """The driver's state besides its buffers: plant time ``i dt``, commands, encoders."""
+
+    i: int  # plant steps done
+    target_v: float  # the command that has reached the robot (before limits)
+    target_w: float
+    applied_v: float  # the command applied over the last step (after limits)
+    applied_w: float
+    enc_X: float  # encoder dead reckoning
+    enc_Y: float
+    enc_theta: float
+    enc_v: float
+    enc_w: float
+    q_head: int  # ring buffer ``queue``: index of the oldest entry, number of entries
+    q_count: int
+    h_head: int  # ring buffer ``hist``
+    h_count: int
+
+
+def driver_consts(params: SimParams) -> DriverConsts:
+    """The :class:`DriverConsts` of a validated :class:`SimParams`."""
+    c = params
+    odom_period = 1.0 / c.odom_rate
+    substeps = max(1, round(c.step_rate / c.odom_rate))
+    dt = odom_period / substeps
+    limited = any((c.linear_max_velocity, c.linear_max_acceleration, c.angular_max_velocity,
+                   c.angular_max_acceleration))
+    encoders = c.odometry_source == "encoders"
+    noisy = any((c.odom_noise_position, c.odom_noise_heading, c.odom_noise_linear,
+                 c.odom_noise_angular))
+    trivial = not (limited or encoders or noisy or c.cmd_delay or c.odom_delay)
+    return DriverConsts(
+        float(odom_period), int(substeps), float(dt), float(c.cmd_delay), float(c.odom_delay),
+        float(c.odom_delay + 4.0 * dt), bool(limited), bool(encoders), bool(noisy),
+        bool(trivial), float(c.linear_max_velocity), float(c.linear_max_acceleration),
+        float(c.angular_max_velocity), float(c.angular_max_acceleration),
+        float(c.odom_noise_position), float(c.odom_noise_heading), float(c.odom_noise_linear),
+        float(c.odom_noise_angular))
+
+
+def hist_capacity(dc: DriverConsts) -> int:
+    """Entries of ``hist``: the samples within ``keep`` of the newest, one per plant step,
+    plus the one before them and a margin for rounding."""
+    return int(dc.keep / dc.dt) + 8
+
+
+def queue_capacity(dc: DriverConsts, commands_per_period: float = 1.0) -> int:
+    """Entries of ``queue`` enough for ``commands_per_period`` commands per odometry period
+    (an offline run sends one) while they wait for ``cmd_delay``."""
+    return int(math.ceil(commands_per_period * (dc.cmd_delay / dc.odom_period + 2.0))) + 2
+
+
+# -- the plant -------------------------------------------------------------------------------
+@jitable
+def plant_step(pc: PlantConsts, ps: PlantVec, v_x: float, omega: float, dt: float) -> PlantVec:
+    """One step of either plant (``pc.model``) with ``(v_x, omega)`` held over ``dt``."""
+    if pc.model == MODEL_DYNAMIC:
+        return dynamic_step(pc, ps, v_x, omega, dt)
+    X, Y, theta, v_y = kinematic_step(pc, ps.X, ps.Y, ps.theta, ps.v_y, v_x, omega, dt)
+    return PlantVec(X, Y, theta, v_x, v_y, omega, v_x, omega, ps.int_left, ps.int_right,
+                    ps.tau_left, ps.tau_right, ps.work_in, ps.work_friction)
+
+
+# -- the conditions --------------------------------------------------------------------------
+@jitable
 def limit(v: float, v0: float, dt: float, v_max: float, a_max: float) -> float:
     """diff_drive_controller's limiter: rate limit against ``v0``, then clip (0 = none)."""
     if a_max > 0.0:
@@ -78,46 +176,197 @@ def limit(v: float, v0: float, dt: float, v_max: float, a_max: float) -> float:
     return v
 
 
+@jitable
+def dead_reckon(X: float, Y: float, th: float, v: float, w: float,
+                dt: float) -> tuple[float, float, float]:
+    """Encoder odometry: the realised (v_x, omega) of a step, integrated as a unicycle."""
+    dth = w * dt
+    if abs(dth) > 1e-9:
+        k = v / w
+        X += k * (math.sin(th + dth) - math.sin(th))
+        Y -= k * (math.cos(th + dth) - math.cos(th))
+    else:
+        X += v * dt * math.cos(th + 0.5 * dth)
+        Y += v * dt * math.sin(th + 0.5 * dth)
+    return X, Y, th + dth
+
+
+@jitable
+def _record(dc: DriverConsts, hist: Any, head: int, count: int, i: int, ps: PlantVec,
+            enc_X: float, enc_Y: float, enc_theta: float, enc_v: float,
+            enc_w: float) -> tuple[int, int]:
+    """Append the odometry sample of plant time ``i dt`` to ``hist`` (the encoders' or the
+    ground truth); drop what ``keep`` no longer needs (all but the newest sample at or
+    before ``t - keep``). Returns the new ``(h_head, h_count)``."""
+    cap = len(hist) // HIST_STRIDE
+    if count >= cap:
+        raise IndexError("odometry history full")
+    t = i * dc.dt
+    j = HIST_STRIDE * ((head + count) % cap)
+    hist[j] = t
+    if dc.encoders:
+        hist[j + 1] = enc_X
+        hist[j + 2] = enc_Y
+        hist[j + 3] = enc_theta
+        hist[j + 4] = enc_v
+        hist[j + 5] = 0.0
+        hist[j + 6] = enc_w
+    else:
+        hist[j + 1] = ps.X
+        hist[j + 2] = ps.Y
+        hist[j + 3] = ps.theta
+        hist[j + 4] = ps.v_x
+        hist[j + 5] = ps.v_y
+        hist[j + 6] = ps.omega
+    count += 1
+    while count > 1 and hist[HIST_STRIDE * ((head + 1) % cap)] <= t - dc.keep:
+        head = (head + 1) % cap
+        count -= 1
+    return head, count
+
+
+@jitable
+def driver_start(dc: DriverConsts, ps: PlantVec, hist: Any) -> DriverVec:
+    """Time 0, no pending command, encoders at the plant's pose, its first odometry sample."""
+    hh, hc = _record(dc, hist, 0, 0, 0, ps, ps.X, ps.Y, ps.theta, 0.0, 0.0)
+    return DriverVec(0, 0.0, 0.0, 0.0, 0.0, ps.X, ps.Y, ps.theta, 0.0, 0.0, 0, 0, hh, hc)
+
+
+@jitable
+def driver_command(dc: DriverConsts, ds: DriverVec, queue: Any, t: float, v_x: float,
+                   omega: float) -> DriverVec:
+    """A command sent at ``t``: queued to reach the robot at ``t + cmd_delay`` (time order)."""
+    if not (math.isfinite(v_x) and math.isfinite(omega)):
+        raise ValueError("command must be finite")
+    cap = len(queue) // QUEUE_STRIDE
+    if ds.q_count >= cap:
+        raise IndexError("command queue full")
+    j = QUEUE_STRIDE * ((ds.q_head + ds.q_count) % cap)
+    queue[j] = t + dc.cmd_delay
+    queue[j + 1] = v_x
+    queue[j + 2] = omega
+    return DriverVec(ds.i, ds.target_v, ds.target_w, ds.applied_v, ds.applied_w, ds.enc_X,
+                     ds.enc_Y, ds.enc_theta, ds.enc_v, ds.enc_w, ds.q_head, ds.q_count + 1,
+                     ds.h_head, ds.h_count)
+
+
+@jitable
+def driver_advance(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec,
+                   queue: Any, hist: Any, t_to: float) -> tuple[DriverVec, PlantVec]:
+    """Integrate the plant on its grid up to the first grid time at or after ``t_to``.
+
+    Each step: the commands that have arrived (in order, the last wins), the limiter, one
+    plant step, the encoders, the odometry sample.
+    """
+    dt = dc.dt
+    qcap = len(queue) // QUEUE_STRIDE
+    i = ds.i
+    tv, tw = ds.target_v, ds.target_w
+    av, aw = ds.applied_v, ds.applied_w
+    qh, qc = ds.q_head, ds.q_count
+    ex, ey, eth, ev, ew = ds.enc_X, ds.enc_Y, ds.enc_theta, ds.enc_v, ds.enc_w
+    hh, hc = ds.h_head, ds.h_count
+    while i * dt < t_to - _EPS:
+        t = i * dt
+        while qc > 0 and queue[QUEUE_STRIDE * qh] <= t + _EPS:
+            tv = queue[QUEUE_STRIDE * qh + 1]
+            tw = queue[QUEUE_STRIDE * qh + 2]
+            qh = (qh + 1) % qcap
+            qc -= 1
+        if dc.limited:
+            av = limit(tv, av, dt, dc.linear_max_velocity, dc.linear_max_acceleration)
+            aw = limit(tw, aw, dt, dc.angular_max_velocity, dc.angular_max_acceleration)
+        else:
+            av, aw = tv, tw
+        ps = plant_step(pc, ps, av, aw, dt)
+        i += 1
+        if dc.encoders:
+            ev, ew = ps.twist_v, ps.twist_w
+            ex, ey, eth = dead_reckon(ex, ey, eth, ev, ew, dt)
+        hh, hc = _record(dc, hist, hh, hc, i, ps, ex, ey, eth, ev, ew)
+    return DriverVec(i, tv, tw, av, aw, ex, ey, eth, ev, ew, qh, qc, hh, hc), ps
+
+
+# -- odometry --------------------------------------------------------------------------------
+@jitable
+def odometry_status(dc: DriverConsts, ds: DriverVec, hist: Any, t: float) -> int:
+    """ODOM_OK if :func:`driver_odometry` can answer for ``t``, else why not."""
+    if t > ds.i * dc.dt + _EPS:
+        return ODOM_AHEAD
+    stamp = hist[HIST_STRIDE * ds.h_head]
+    if stamp > 0.0 and t - dc.odom_delay < stamp - _EPS:
+        return ODOM_TOO_OLD
+    return ODOM_OK
+
+
+@jitable
+def driver_odometry(dc: DriverConsts, ds: DriverVec, hist: Any, t: float, noise: Any,
+                    j: int) -> Odometry:
+    """The odometry message delivered at ``t`` (:func:`odometry_status` must be ODOM_OK).
+
+    The sample of the last grid time at or before ``t - odom_delay`` (the first one before
+    it), plus ``noise[j:j + 6]`` times the noise levels when noisy.
+    """
+    cap = len(hist) // HIST_STRIDE
+    t_meas = t - dc.odom_delay
+    k = HIST_STRIDE * ds.h_head
+    for back in range(ds.h_count - 1, -1, -1):
+        kk = HIST_STRIDE * ((ds.h_head + back) % cap)
+        if hist[kk] <= t_meas + _EPS:
+            k = kk
+            break
+    X, Y, th, v, vy, w = (hist[k + 1], hist[k + 2], hist[k + 3], hist[k + 4], hist[k + 5],
+                          hist[k + 6])
+    if dc.noisy:
+        X += noise[j] * dc.noise_position
+        Y += noise[j + 1] * dc.noise_position
+        th += noise[j + 2] * dc.noise_heading
+        v += noise[j + 3] * dc.noise_linear
+        n_vy = noise[j + 4] * dc.noise_linear  # drawn always: the same sequence
+        if not dc.encoders:  # encoders do not measure v_y at all
+            vy += n_vy
+        w += noise[j + 5] * dc.noise_angular
+    return Odometry(hist[k], X, Y, th, v, vy, w)
+
+
+def draw_noise(seed: int, messages: int) -> list[float]:
+    """The draws of ``messages`` odometry messages, as :class:`RobotDriver` makes them."""
+    g = random.Random(seed).gauss
+    return [g(0.0, 1.0) for _ in range(NOISE_DRAWS * messages)]
+
+
+# -- the shell -------------------------------------------------------------------------------
 class RobotDriver:
     """A plant seen through a real driver: delays, limits, encoder odometry, noise."""
 
-    def __init__(self, plant: Plant, params: SimParams | None = None, *,
+    def __init__(self, plant: Any, params: SimParams | None = None, *,
                  odom_rate: float | None = None) -> None:
-        """``params``: the conditions (a validated SimParams; default: all off), with
-        ``odom_rate`` overriding its odometry rate."""
+        """``plant``: a :class:`~ssmr_sim.plant.KinematicPlant` or
+        :class:`~ssmr_sim.dynamic.DynamicPlant`; ``params``: the conditions (a validated
+        SimParams; default: all off), with ``odom_rate`` overriding its odometry rate."""
+        if not all(hasattr(plant, k) for k in ("consts", "vec", "load")):
+            raise TypeError(f"RobotDriver drives a KinematicPlant or a DynamicPlant"
+                            f" (got {type(plant).__name__})")
         conditions = params if params is not None else SimParams()
         if odom_rate is not None:
             conditions = replace(conditions, odom_rate=float(odom_rate))
         self.cond = conditions
         self.plant = plant
-        self.odom_period = 1.0 / conditions.odom_rate
-        self.substeps = max(1, round(conditions.step_rate / conditions.odom_rate))
-        self.dt = self.odom_period / self.substeps
-        self._rng = random.Random(conditions.seed)
-        self._noisy = any((conditions.odom_noise_position, conditions.odom_noise_heading,
-                           conditions.odom_noise_linear, conditions.odom_noise_angular))
-        self._keep = conditions.odom_delay + 4.0 * self.dt  # history span (s)
-        # Fast path of advance(): nothing between command and plant, odometry = plant state.
-        self._limited = any((conditions.linear_max_velocity, conditions.linear_max_acceleration,
-                             conditions.angular_max_velocity,
-                             conditions.angular_max_acceleration))
-        self._encoders = conditions.odometry_source == "encoders"
+        self.consts = dc = driver_consts(conditions)
+        self.odom_period = dc.odom_period
+        self.substeps = dc.substeps
+        self.dt = dc.dt
         #: No delay, limit, noise or encoder odometry: the driver is a plain zero-order hold.
-        self.trivial = not (self._limited or self._encoders or self._noisy
-                            or conditions.cmd_delay or conditions.odom_delay)
+        self.trivial = dc.trivial
+        self._rng = random.Random(conditions.seed)
         self._restart()
 
     # -- state -------------------------------------------------------------------------------
     def _restart(self) -> None:
-        st = self.plant.state
-        self._i = 0  # plant time = i dt
-        self._pending: deque[tuple[float, float, float]] = deque()
-        self._target = (0.0, 0.0)  # command that has reached the robot (before limits)
-        self.applied = (0.0, 0.0)  # command applied over the last step (after limits)
-        self._enc = [st.X, st.Y, st.theta]
-        self._enc_twist = (0.0, 0.0)
-        self._history: deque[tuple[float, tuple[float, ...]]] = deque()
-        self._record()
+        dc = self.consts
+        self._queue = [0.0] * (QUEUE_STRIDE * queue_capacity(dc))
+        self._hist = [0.0] * (HIST_STRIDE * hist_capacity(dc))
+        self._ds = driver_start(dc, self.plant.vec(), self._hist)
 
     def reset(self, X: float = 0.0, Y: float = 0.0, theta: float = 0.0) -> None:
         """Plant at rest at ``(X, Y, theta)``, time 0, no pending commands, noise re-seeded."""
@@ -128,78 +377,39 @@ class RobotDriver:
     @property
     def time(self) -> float:
         """Plant time (s)."""
-        return self._i * self.dt
+        return self._ds.i * self.dt
 
     @property
     def state(self) -> PlantState:
         """Ground truth now."""
         return self.plant.state
 
+    @property
+    def applied(self) -> tuple[float, float]:
+        """The command applied over the last step (after the limits)."""
+        return self._ds.applied_v, self._ds.applied_w
+
     # -- commands ----------------------------------------------------------------------------
     def command(self, t: float, v_x: float, omega: float) -> None:
         """A command sent at ``t``; it reaches the robot at ``t + cmd_delay`` (in time order)."""
         if not (math.isfinite(v_x) and math.isfinite(omega)):
             raise ValueError(f"command must be finite (got v_x={v_x!r}, omega={omega!r})")
-        self._pending.append((t + self.cond.cmd_delay, float(v_x), float(omega)))
+        ds = self._ds
+        if ds.q_count == len(self._queue) // QUEUE_STRIDE:  # full: twice the room, in order
+            q, h = self._queue, QUEUE_STRIDE * ds.q_head
+            self._queue = q[h:] + q[:h] + [0.0] * len(q)
+            self._ds = ds = ds._replace(q_head=0)
+        self._ds = driver_command(self.consts, ds, self._queue, t, float(v_x), float(omega))
 
     def advance(self, t_to: float) -> PlantState:
         """Integrate the plant on its grid up to the first grid time at or after ``t_to``."""
-        c = self.cond
-        dt = self.dt
         plant = self.plant
-        pending = self._pending
-        limited, encoders = self._limited, self._encoders
-        while self._i * dt < t_to - _EPS:
-            t = self._i * dt
-            while pending and pending[0][0] <= t + _EPS:
-                _, v, w = pending.popleft()
-                self._target = (v, w)
-            if limited:
-                v0, w0 = self.applied
-                v = limit(self._target[0], v0, dt, c.linear_max_velocity,
-                          c.linear_max_acceleration)
-                w = limit(self._target[1], w0, dt, c.angular_max_velocity,
-                          c.angular_max_acceleration)
-                self.applied = (v, w)
-            else:
-                self.applied = v, w = self._target
-            plant.step(v, w, dt)
-            self._i += 1
-            if encoders:
-                self._dead_reckon(dt)
-            self._record()
+        self._ds, ps = driver_advance(self.consts, plant.consts, self._ds, plant.vec(),
+                                      self._queue, self._hist, t_to)
+        plant.load(ps)
         return plant.state
 
     # -- odometry ----------------------------------------------------------------------------
-    def _dead_reckon(self, dt: float) -> None:
-        """Encoder odometry: the realised (v_x, omega) of the step, integrated as a unicycle."""
-        v, w = self.plant.step_twist
-        X, Y, th = self._enc
-        dth = w * dt
-        if abs(dth) > 1e-9:
-            k = v / w
-            X += k * (math.sin(th + dth) - math.sin(th))
-            Y -= k * (math.cos(th + dth) - math.cos(th))
-        else:
-            X += v * dt * math.cos(th + 0.5 * dth)
-            Y += v * dt * math.sin(th + 0.5 * dth)
-        self._enc = [X, Y, th + dth]
-        self._enc_twist = (v, w)
-
-    def _record(self) -> None:
-        st = self.plant.state
-        if self.cond.odometry_source == "encoders":
-            X, Y, th = self._enc
-            v, w = self._enc_twist
-            sample = (X, Y, th, v, 0.0, w)
-        else:
-            sample = (st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega)
-        t = self.time
-        h = self._history
-        h.append((t, sample))
-        while len(h) > 1 and h[1][0] <= t - self._keep:
-            h.popleft()
-
     def odometry(self, t: float | None = None) -> Odometry:
         """The odometry message delivered at ``t`` (default: now).
 
@@ -207,30 +417,20 @@ class RobotDriver:
         start pose before time 0), plus noise. ``t`` may lie at most a few plant steps
         before the plant time (the history kept is ``odom_delay`` plus 4 steps).
         """
-        now = self.time
+        dc, ds = self.consts, self._ds
         if t is None:
-            t = now
-        if t > now + _EPS:
-            raise ValueError(f"odometry at t={t:g} s is ahead of the plant (t={now:g} s)")
-        t_meas = t - self.cond.odom_delay
-        stamp, sample = self._history[0]
-        if stamp > 0.0 and t_meas < stamp - _EPS:
+            t = ds.i * dc.dt
+        status = odometry_status(dc, ds, self._hist, t)
+        if status == ODOM_AHEAD:
+            raise ValueError(f"odometry at t={t:g} s is ahead of the plant (t={self.time:g} s)")
+        if status == ODOM_TOO_OLD:
             raise ValueError(f"odometry at t={t:g} s is older than the kept history"
-                             f" (from {stamp:g} s)")
-        for ts, s in reversed(self._history):
-            if ts <= t_meas + _EPS:
-                stamp, sample = ts, s
-                break
-        X, Y, th, v, vy, w = sample
-        if self._noisy:
-            c = self.cond
+                             f" (from {self._hist[HIST_STRIDE * ds.h_head]:g} s)")
+        noise = _NO_NOISE
+        if dc.noisy:
             g = self._rng.gauss
-            X += g(0.0, 1.0) * c.odom_noise_position
-            Y += g(0.0, 1.0) * c.odom_noise_position
-            th += g(0.0, 1.0) * c.odom_noise_heading
-            v += g(0.0, 1.0) * c.odom_noise_linear
-            n_vy = g(0.0, 1.0) * c.odom_noise_linear  # drawn always: the same sequence
-            if c.odometry_source != "encoders":  # encoders do not measure v_y at all
-                vy += n_vy
-            w += g(0.0, 1.0) * c.odom_noise_angular
-        return Odometry(stamp, X, Y, th, v, vy, w)
+            noise = [g(0.0, 1.0) for _ in range(NOISE_DRAWS)]
+        return driver_odometry(dc, ds, self._hist, t, noise, 0)
+
+
+_NO_NOISE: list[float] = []

@@ -45,6 +45,11 @@ inclusion with a unique solution, found exactly by enumerating the 3 x 3 cases o
 axles (stick: ``u_j = 0, |lambda_j| <= F_j``; slide +-: ``lambda_j = +-F_j``). Sticking is
 exact (``u_j = 0`` to rounding), the step is stable at any ``h`` and never adds energy
 (``E+ - E <= h (P_in - lambda . u+)``). It is first order in ``h``.
+
+The step is :func:`dynamic_step` (PI loop, :func:`wheel_pi`, then :func:`torque_step`, whose
+contact solve is :func:`contact`): functions over floats and :class:`~ssmr_sim.plant.PlantVec`
+that numba can compile into the offline loops (``@jitable``, :mod:`ssmr_common.jit`);
+:class:`DynamicPlant` is their shell.
 """
 
 from __future__ import annotations
@@ -52,9 +57,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .friction import Segment
+from ssmr_common.jit import jitable
+
 from .model import RobotParams
-from .plant import PlantState, pose_increment
+from .plant import MODEL_DYNAMIC, PlantConsts, PlantState, PlantVec, pose_delta
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,175 @@ class DriveParams:
     wheel_ki: float = 2.0  # PI integral gain (N m per rad of wheel angle)
 
 
+def dynamic_consts(robot: RobotParams, drive: DriveParams,
+                   max_step: float = 1e-3) -> PlantConsts:
+    """The :class:`~ssmr_sim.plant.PlantConsts` of a :class:`DynamicPlant`."""
+    if max_step <= 0.0:
+        raise ValueError(f"max_step must be > 0 (got {max_step!r})")
+    r, d = robot, drive
+    m = float(r.mass)
+    inertia = float(d.inertia)
+    # Delassus matrix G = W M^-1 W^T, W = [[1, -a], [1, b]], M = diag(m, I).
+    g11 = 1.0 / m + r.a * r.a / inertia
+    g22 = 1.0 / m + r.b * r.b / inertia
+    g12 = 1.0 / m - r.a * r.b / inertia
+    return PlantConsts(
+        MODEL_DYNAMIC, 0, float(r.a), float(r.b), float(r.f_rear), float(r.f_front), 0.0,
+        mass=m, inertia=inertia, F1=r.f_rear * m, F2=r.f_front * m, g11=g11, g12=g12, g22=g22,
+        det=g11 * g22 - g12 * g12, half_track=float(d.half_track),
+        wheel_radius=float(d.wheel_radius), torque_max=float(d.torque_max),
+        wheel_kp=float(d.wheel_kp), wheel_ki=float(d.wheel_ki), max_step=float(max_step))
+
+
+# -- the motor driver ------------------------------------------------------------------------
+@jitable
+def wheel_pi(target: float, measured: float, integ: float, h: float, kp: float, ki: float,
+             tmax: float) -> tuple[float, float]:
+    """One PI update with torque saturation and anti-windup (conditional integration).
+
+    Returns ``(tau, integ)``, the torque and the new integral term (N m).
+    """
+    e = target - measured
+    u = kp * e + integ
+    tau = max(-tmax, min(tmax, u))
+    # Integrate only when not saturated, or when the error drives out of saturation.
+    if tau == u or (u > tmax and e < 0.0) or (u < -tmax and e > 0.0):
+        integ += ki * e * h
+        integ = max(-tmax, min(tmax, integ))
+    return tau, integ
+
+
+@jitable
+def dynamic_step(pc: PlantConsts, ps: PlantVec, v_x: float, omega: float,
+                 dt: float) -> PlantVec:
+    """Advance by ``dt`` with the command ``(v_x, omega)`` held at the driver's input.
+
+    Wheel speed targets ``(v_x -+ c omega) / r`` per side; the PI torques are recomputed
+    every sub-step (at most ``max_step``), as a driver's fast loop would. The step twist is
+    the mean over the sub-steps of their mean velocities.
+    """
+    if not (math.isfinite(v_x) and math.isfinite(omega)):
+        raise ValueError("command must be finite")
+    if dt <= 0.0:
+        return ps
+    n = max(1, math.ceil(dt / pc.max_step - 1e-9))
+    h = dt / n
+    c = pc.half_track
+    r = pc.wheel_radius
+    kp, ki, tmax = pc.wheel_kp, pc.wheel_ki, pc.torque_max
+    tgt_l = (v_x - c * omega) / r
+    tgt_r = (v_x + c * omega) / r
+    int_l = ps.int_left
+    int_r = ps.int_right
+    sum_v = 0.0
+    sum_w = 0.0
+    for _ in range(n):
+        meas_l = (ps.v_x - c * ps.omega) / r
+        meas_r = (ps.v_x + c * ps.omega) / r
+        tau_l, int_l = wheel_pi(tgt_l, meas_l, int_l, h, kp, ki, tmax)
+        tau_r, int_r = wheel_pi(tgt_r, meas_r, int_r, h, kp, ki, tmax)
+        ps = torque_step(pc, ps, tau_l, tau_r, h)
+        sum_v += ps.twist_v
+        sum_w += ps.twist_w
+    return PlantVec(ps.X, ps.Y, ps.theta, ps.v_x, ps.v_y, ps.omega, sum_v / n, sum_w / n,
+                    int_l, int_r, ps.tau_left, ps.tau_right, ps.work_in, ps.work_friction)
+
+
+# -- the mechanics (7) -----------------------------------------------------------------------
+@jitable
+def torque_step(pc: PlantConsts, ps: PlantVec, tau_left: float, tau_right: float,
+                h: float) -> PlantVec:
+    """One step of (7) with the side torques held (clipped to ``torque_max``).
+
+    Coriolis rotation, then the implicit (Moreau) step of torque and Coulomb friction,
+    solved exactly (see the module docstring). Updates the pose by (19) with ``omega``
+    and ``v_x`` at their step means and ``v_y`` linear over the step; the work counters; the
+    step twist (the means). The PI integrals are passed through.
+    """
+    tmax = pc.torque_max
+    tau_l = max(-tmax, min(tmax, tau_left))
+    tau_r = max(-tmax, min(tmax, tau_right))
+    m = pc.mass
+    inertia = pc.inertia
+    a = pc.a
+    b = pc.b
+    r = pc.wheel_radius
+    c = pc.half_track
+    vx0, vy0, w0 = ps.v_x, ps.v_y, ps.omega
+    # Coriolis part of (7): d/dt (v_x + i v_y) = -i omega (v_x + i v_y), exact rotation.
+    co = math.cos(w0 * h)
+    si = math.sin(w0 * h)
+    vx1 = co * vx0 + si * vy0
+    vy1 = -si * vx0 + co * vy0
+    # Torques, B of (6): force (tau_L + tau_R)/r on v_x, moment c (tau_R - tau_L)/r.
+    fx = (tau_l + tau_r) / r
+    mz = c * (tau_r - tau_l) / r
+    vx_new = vx1 + h * fx / m
+    wp = w0 + h * mz / inertia
+    q1 = vy1 - a * wp  # free contact velocities (no friction this step)
+    q2 = vy1 + b * wp
+    lam1, lam2 = contact(q1, q2, h, pc.F1, pc.F2, pc.g11, pc.g12, pc.g22, pc.det)
+    vy_new = vy1 - h * (lam1 + lam2) / m  # F_r of (6)
+    w_new = wp - h * (-a * lam1 + b * lam2) / inertia  # M_r of (6)
+    u1 = vy_new - a * w_new
+    u2 = vy_new + b * w_new
+    work_friction = ps.work_friction + h * (lam1 * u1 + lam2 * u2)
+    work_in = ps.work_in + h * (fx * vx_new + mz * w_new)
+    # Pose, (19).
+    vx_mean = 0.5 * (vx0 + vx_new)
+    w_mean = 0.5 * (w0 + w_new)
+    dX, dY = pose_delta(ps.theta, vx_mean, w_mean, h, vy0, (vy_new - vy0) / h)
+    return PlantVec(ps.X + dX, ps.Y + dY, ps.theta + w_mean * h, vx_new, vy_new, w_new,
+                    vx_mean, w_mean, ps.int_left, ps.int_right, tau_l, tau_r, work_in,
+                    work_friction)
+
+
+@jitable
+def _violation(s: int, lam: float, F: float, u: float, g: float, h: float,
+               scale: float) -> float:
+    """How far one axle's case breaks its own condition (<= 0: met), as a velocity / scale."""
+    if s:
+        return -s * u / scale  # sliding along s needs s u >= 0
+    return (abs(lam) - F) * h * g / scale  # sticking needs |lambda| <= F; excess as h G_jj
+
+
+@jitable
+def contact(q1: float, q2: float, h: float, F1: float, F2: float, g11: float, g12: float,
+            g22: float, det: float) -> tuple[float, float]:
+    """Solve ``u = q - h G lambda``, ``lambda_j in F_j Sgn(u_j)`` exactly (9 cases).
+
+    Unique because G is positive definite; the case with the smallest violation of its
+    own conditions is returned (zero up to rounding for the true one).
+    """
+    scale = abs(q1) + abs(q2) + h * (g11 + abs(g12) + g22) * (F1 + F2) + 1e-300
+    best_bad = math.inf
+    best1 = 0.0
+    best2 = 0.0
+    for s1 in (0, 1, -1):
+        for s2 in (0, 1, -1):
+            if s1 and s2:
+                l1 = s1 * F1
+                l2 = s2 * F2
+            elif s1:  # rear slides, front sticks: u2 = 0
+                l1 = s1 * F1
+                l2 = (q2 / h - g12 * l1) / g22
+            elif s2:  # front slides, rear sticks: u1 = 0
+                l2 = s2 * F2
+                l1 = (q1 / h - g12 * l2) / g11
+            else:  # both stick: G lambda = q / h
+                l1 = (g22 * q1 - g12 * q2) / (h * det)
+                l2 = (g11 * q2 - g12 * q1) / (h * det)
+            u1 = q1 - h * (g11 * l1 + g12 * l2)
+            u2 = q2 - h * (g12 * l1 + g22 * l2)
+            bad = max(0.0, _violation(s1, l1, F1, u1, g11, h, scale))
+            bad = max(bad, _violation(s2, l2, F2, u2, g22, h, scale))
+            if bad <= 0.0:
+                return l1, l2
+            if bad < best_bad:
+                best_bad, best1, best2 = bad, l1, l2
+    return best1, best2
+
+
 class DynamicPlant:
     """SSMR with the dynamics (5)-(7), Coulomb lateral friction (4) and a PI velocity loop.
 
@@ -79,6 +254,8 @@ class DynamicPlant:
     ``step(v_x_cmd, omega_cmd, dt)``. Extra: :meth:`step_torque` (the open-loop step of (7)),
     ``tau_left``/``tau_right`` (last torques), :attr:`energy`, and the work counters
     ``work_in`` (torque input) and ``work_friction`` (dissipated by the lateral friction).
+    A thin shell over :func:`dynamic_step` and :func:`torque_step`; ``consts`` holds its
+    :class:`~ssmr_sim.plant.PlantConsts`.
     """
 
     def __init__(
@@ -88,28 +265,14 @@ class DynamicPlant:
         max_step: float = 1e-3,
         state: PlantState | None = None,
     ) -> None:
-        if max_step <= 0.0:
-            raise ValueError(f"max_step must be > 0 (got {max_step!r})")
         self.robot = robot or RobotParams()
         self.drive = drive or DriveParams()
+        self.consts = pc = dynamic_consts(self.robot, self.drive, max_step)
         self.max_step = max_step
         self.state = state or PlantState()
-        r = self.robot
-        d = self.drive
-        m = r.mass
-        inertia = d.inertia
-        self._m = m
-        self._I = inertia
-        self._a = r.a
-        self._b = r.b
-        self._F1 = r.f_rear * m  # rear axle friction force (N)
-        self._F2 = r.f_front * m
-        # Delassus matrix G = W M^-1 W^T, W = [[1, -a], [1, b]], M = diag(m, I).
-        self._g11 = 1.0 / m + r.a * r.a / inertia
-        self._g22 = 1.0 / m + r.b * r.b / inertia
-        self._g12 = 1.0 / m - r.a * r.b / inertia
-        self._det = self._g11 * self._g22 - self._g12 * self._g12
-        self.step_twist = (0.0, 0.0)
+        self._m = pc.mass
+        self._I = pc.inertia
+        self._g11, self._g12, self._g22, self._det = pc.g11, pc.g12, pc.g22, pc.det
         self._reset_loop()
 
     def _reset_loop(self) -> None:
@@ -139,138 +302,35 @@ class DynamicPlant:
         r = self.drive.wheel_radius
         return (st.v_x - c * st.omega) / r, (st.v_x + c * st.omega) / r
 
-    # -- the motor driver ------------------------------------------------------------------
-    def _pi(self, target: float, measured: float, integ: float, h: float) -> tuple[float, float]:
-        """One PI update with torque saturation and anti-windup (conditional integration)."""
-        d = self.drive
-        tmax = d.torque_max
-        e = target - measured
-        u = d.wheel_kp * e + integ
-        tau = max(-tmax, min(tmax, u))
-        # Integrate only when not saturated, or when the error drives out of saturation.
-        if tau == u or (u > tmax and e < 0.0) or (u < -tmax and e > 0.0):
-            integ += d.wheel_ki * e * h
-            integ = max(-tmax, min(tmax, integ))
-        return tau, integ
+    def vec(self) -> PlantVec:
+        """The state as a :class:`~ssmr_sim.plant.PlantVec` (for the jitable functions)."""
+        st = self.state
+        return PlantVec(st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega, *self.step_twist,
+                        self._int_left, self._int_right, self.tau_left, self.tau_right,
+                        self.work_in, self.work_friction)
+
+    def load(self, ps: PlantVec) -> None:
+        """Take the state from a :class:`~ssmr_sim.plant.PlantVec` (``state`` stays the same
+        object, updated in place)."""
+        st = self.state
+        (st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega, tw_v, tw_w, self._int_left,
+         self._int_right, self.tau_left, self.tau_right, self.work_in, self.work_friction) = ps
+        self.step_twist = (tw_v, tw_w)
 
     def step(self, v_x: float, omega: float, dt: float) -> PlantState:
-        """Advance by ``dt`` with the command ``(v_x, omega)`` held at the driver's input.
-
-        Wheel speed targets ``(v_x -+ c omega) / r`` per side; the PI torques are
-        recomputed every sub-step (at most ``max_step``), as a driver's fast loop would.
-        """
+        """Advance by ``dt`` with the command ``(v_x, omega)`` held (:func:`dynamic_step`)."""
         if not (math.isfinite(v_x) and math.isfinite(omega)):
             raise ValueError(f"command must be finite (got v_x={v_x!r}, omega={omega!r})")
-        if dt <= 0.0:
-            return self.state
-        n = max(1, math.ceil(dt / self.max_step - 1e-9))
-        h = dt / n
-        c = self.drive.half_track
-        r = self.drive.wheel_radius
-        tgt_l = (v_x - c * omega) / r
-        tgt_r = (v_x + c * omega) / r
-        sum_v = 0.0
-        sum_w = 0.0
-        for _ in range(n):
-            st = self.state
-            meas_l = (st.v_x - c * st.omega) / r
-            meas_r = (st.v_x + c * st.omega) / r
-            tau_l, self._int_left = self._pi(tgt_l, meas_l, self._int_left, h)
-            tau_r, self._int_right = self._pi(tgt_r, meas_r, self._int_right, h)
-            self.step_torque(tau_l, tau_r, h)
-            sum_v += self.step_twist[0]
-            sum_w += self.step_twist[1]
-        self.step_twist = (sum_v / n, sum_w / n)
+        if dt > 0.0:
+            self.load(dynamic_step(self.consts, self.vec(), v_x, omega, dt))
         return self.state
 
-    # -- the mechanics (7) -------------------------------------------------------------------
     def step_torque(self, tau_left: float, tau_right: float, h: float) -> PlantState:
-        """One step of (7) with the side torques held (clipped to ``torque_max``).
-
-        Coriolis rotation, then the implicit (Moreau) step of torque and Coulomb friction,
-        solved exactly (see the module docstring). Updates the pose by (19) with ``omega``
-        and ``v_x`` at their step means and ``v_y`` linear over the step.
-        """
-        tmax = self.drive.torque_max
-        tau_l = max(-tmax, min(tmax, tau_left))
-        tau_r = max(-tmax, min(tmax, tau_right))
-        self.tau_left = tau_l
-        self.tau_right = tau_r
-        st = self.state
-        m = self._m
-        inertia = self._I
-        a = self._a
-        b = self._b
-        r = self.drive.wheel_radius
-        c = self.drive.half_track
-        vx0, vy0, w0 = st.v_x, st.v_y, st.omega
-        # Coriolis part of (7): d/dt (v_x + i v_y) = -i omega (v_x + i v_y), exact rotation.
-        co = math.cos(w0 * h)
-        si = math.sin(w0 * h)
-        vx1 = co * vx0 + si * vy0
-        vy1 = -si * vx0 + co * vy0
-        # Torques, B of (6): force (tau_L + tau_R)/r on v_x, moment c (tau_R - tau_L)/r.
-        fx = (tau_l + tau_r) / r
-        mz = c * (tau_r - tau_l) / r
-        vx_new = vx1 + h * fx / m
-        wp = w0 + h * mz / inertia
-        q1 = vy1 - a * wp  # free contact velocities (no friction this step)
-        q2 = vy1 + b * wp
-        lam1, lam2 = self._contact(q1, q2, h)
-        vy_new = vy1 - h * (lam1 + lam2) / m  # F_r of (6)
-        w_new = wp - h * (-a * lam1 + b * lam2) / inertia  # M_r of (6)
-        u1 = vy_new - a * w_new
-        u2 = vy_new + b * w_new
-        self.work_friction += h * (lam1 * u1 + lam2 * u2)
-        self.work_in += h * (fx * vx_new + mz * w_new)
-        # Pose, (19).
-        vx_mean = 0.5 * (vx0 + vx_new)
-        w_mean = 0.5 * (w0 + w_new)
-        seg = Segment(h, vy0, (vy_new - vy0) / h)
-        dz = pose_increment(st.theta, vx_mean, w_mean, seg)
-        st.X += dz.real
-        st.Y += dz.imag
-        st.theta += w_mean * h
-        st.v_x = vx_new
-        st.v_y = vy_new
-        st.omega = w_new
-        self.step_twist = (vx_mean, w_mean)
-        return st
+        """One step of (7) with the side torques held (:func:`torque_step`)."""
+        self.load(torque_step(self.consts, self.vec(), tau_left, tau_right, h))
+        return self.state
 
     def _contact(self, q1: float, q2: float, h: float) -> tuple[float, float]:
-        """Solve ``u = q - h G lambda``, ``lambda_j in F_j Sgn(u_j)`` exactly (9 cases).
-
-        Unique because G is positive definite; the case with the smallest violation of its
-        own conditions is returned (zero up to rounding for the true one).
-        """
-        F1, F2 = self._F1, self._F2
-        g11, g12, g22 = self._g11, self._g12, self._g22
-        scale = abs(q1) + abs(q2) + h * (g11 + abs(g12) + g22) * (F1 + F2) + 1e-300
-        best = (math.inf, 0.0, 0.0)
-        for s1 in (0, 1, -1):
-            for s2 in (0, 1, -1):
-                if s1 and s2:
-                    l1 = s1 * F1
-                    l2 = s2 * F2
-                elif s1:  # rear slides, front sticks: u2 = 0
-                    l1 = s1 * F1
-                    l2 = (q2 / h - g12 * l1) / g22
-                elif s2:  # front slides, rear sticks: u1 = 0
-                    l2 = s2 * F2
-                    l1 = (q1 / h - g12 * l2) / g11
-                else:  # both stick: G lambda = q / h
-                    l1 = (g22 * q1 - g12 * q2) / (h * self._det)
-                    l2 = (g11 * q2 - g12 * q1) / (h * self._det)
-                u1 = q1 - h * (g11 * l1 + g12 * l2)
-                u2 = q2 - h * (g12 * l1 + g22 * l2)
-                bad = 0.0
-                for s, lam, F, u, g in ((s1, l1, F1, u1, g11), (s2, l2, F2, u2, g22)):
-                    if s:
-                        bad = max(bad, -s * u / scale)  # sliding along s needs s u >= 0
-                    else:  # sticking needs |lambda| <= F; excess as a velocity, h G_jj
-                        bad = max(bad, (abs(lam) - F) * h * g / scale)
-                if bad <= 0.0:
-                    return l1, l2
-                if bad < best[0]:
-                    best = (bad, l1, l2)
-        return best[1], best[2]
+        """:func:`contact` with this plant's friction and Delassus matrix."""
+        pc = self.consts
+        return contact(q1, q2, h, pc.F1, pc.F2, pc.g11, pc.g12, pc.g22, pc.det)

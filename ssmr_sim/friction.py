@@ -14,17 +14,23 @@ an axle may stick. Three integrators:
 
 * :func:`coulomb_flow` - the exact solution over a period with ``v_x, omega`` held: the
   right-hand side is piecewise constant, so ``v_y(t)`` is piecewise linear; it slides,
-  reaches a breakpoint, then sticks or crosses. Returns the linear pieces.
+  reaches a breakpoint, then sticks or crosses. Returns the linear pieces, each found by
+  :func:`coulomb_next`.
 * :func:`moreau_step` - one implicit (Moreau / backward Euler) step of the inclusion,
   solved in closed form by locating ``c`` on the monotone graph ``v + h F(v)``.
 * :func:`tanh_step` - one implicit Euler step of the paper's approximation
   ``sgn(v) ~ tanh(k v)``, solved by safeguarded Newton; stable at any step.
+
+The functions marked ``@jitable`` are written over floats only, so that numba can compile
+them into the offline loops (:mod:`ssmr_common.jit`); from Python they are plain functions.
 """
 
 from __future__ import annotations
 
 import math
 from typing import NamedTuple
+
+from ssmr_common.jit import jitable
 
 
 class Segment(NamedTuple):
@@ -35,25 +41,108 @@ class Segment(NamedTuple):
     acc: float
 
 
+@jitable
+def axle_breakpoints(omega: float, a: float, b: float, f_rear: float,
+                     f_front: float) -> tuple[float, float, float, float]:
+    """``(p1, f1, p2, f2)``: the breakpoints ``a omega`` (rear), ``-b omega`` (front) and their
+    forces over m, ``p1 <= p2`` (the rear first when they are equal)."""
+    p1, f1, p2, f2 = a * omega, f_rear, -b * omega, f_front
+    if p1 > p2:
+        p1, f1, p2, f2 = p2, f2, p1, f1
+    return p1, f1, p2, f2
+
+
+@jitable
+def axle_force(v: float, p1: float, f1: float, p2: float, f2: float, side: int) -> float:
+    """``f1 sgn(v - p1) + f2 sgn(v - p2)``; at ``v == p_j`` the sign is taken as ``side``."""
+    total = 0.0
+    if v > p1:
+        total += f1
+    elif v < p1:
+        total -= f1
+    else:
+        total += side * f1
+    if v > p2:
+        total += f2
+    elif v < p2:
+        total -= f2
+    else:
+        total += side * f2
+    return total
+
+
 def _breakpoints(omega: float, a: float, b: float, f_rear: float,
                  f_front: float) -> list[tuple[float, float]]:
     """[(position, force/m)] of the two set-valued terms, sorted by position."""
-    pts = [(a * omega, f_rear), (-b * omega, f_front)]
-    pts.sort(key=lambda p: p[0])
-    return pts
+    p1, f1, p2, f2 = axle_breakpoints(omega, a, b, f_rear, f_front)
+    return [(p1, f1), (p2, f2)]
 
 
 def _force(v: float, pts: list[tuple[float, float]], side: int = 0) -> float:
     """Sum of f_j sgn(v - p_j); at v == p_j the sign is taken as ``side`` (-1, 0, +1)."""
-    total = 0.0
-    for p, f in pts:
-        if v > p:
-            total += f
-        elif v < p:
-            total -= f
+    (p1, f1), (p2, f2) = pts
+    return axle_force(v, p1, f1, p2, f2, side)
+
+
+@jitable
+def coulomb_next(v: float, t_left: float, i: int, drive: float, p1: float, f1: float,
+                 p2: float, f2: float
+                 ) -> tuple[float, float, float, float, float, int, bool]:
+    """The next linear piece of the exact lateral motion (12), (4), and what remains after it.
+
+    From ``v`` with ``t_left`` to go and ``i`` pieces done, ``drive = -v_x omega`` and the
+    breakpoints of :func:`axle_breakpoints`: ``(duration, v0, acc, v, t_left, i, more)``,
+    the piece ``v0 + acc t`` and the state for the next call; ``more`` is False for the last
+    piece. The motion slides to a breakpoint, then sticks there or crosses it: a few pieces,
+    at most 7.
+    """
+    if i >= 6 or t_left <= 0.0:
+        return t_left, v, 0.0, v, t_left, i + 1, False
+    # Net friction just below / above v (they differ only at a breakpoint).
+    if abs(v - p1) <= 1e-12 * max(1.0, abs(p1)):
+        v = p1
+        base = f2 if p1 > p2 else (-f2 if p1 < p2 else 0.0)
+        lo, hi = base - f1 - (f2 if p1 == p2 else 0.0), base + f1 + (f2 if p1 == p2 else 0.0)
+        at = True
+    elif abs(v - p2) <= 1e-12 * max(1.0, abs(p2)):
+        v = p2
+        base = f1  # p1 < p2 here (equal breakpoints were caught above)
+        lo, hi = base - f2, base + f2
+        at = True
+    else:
+        lo = hi = 0.0
+        at = False
+    if at:
+        if lo <= drive <= hi:
+            return t_left, v, 0.0, v, 0.0, i + 1, False  # the axle sticks: ICR on it
+        acc = drive - hi if drive > hi else drive - lo
+    else:
+        force = (f1 if v > p1 else -f1) + (f2 if v > p2 else -f2)
+        acc = drive - force
+    if acc == 0.0:
+        return t_left, v, 0.0, v, 0.0, i + 1, False
+    # The next breakpoint in the direction of motion.
+    found = True
+    target = 0.0
+    if acc > 0.0:
+        if p1 > v:
+            target = p1
+        elif p2 > v:
+            target = p2
         else:
-            total += side * f
-    return total
+            found = False
+    else:
+        if p2 < v:
+            target = p2
+        elif p1 < v:
+            target = p1
+        else:
+            found = False
+    if found:
+        t_hit = (target - v) / acc
+        if t_hit < t_left:
+            return t_hit, v, acc, target, t_left - t_hit, i + 1, True
+    return t_left, v, acc, v, 0.0, i + 1, False
 
 
 def coulomb_flow(
@@ -63,63 +152,20 @@ def coulomb_flow(
     """Exact lateral motion over ``h`` with ``v_x, omega`` held (12), (4), as linear pieces.
 
     ``f_rear``, ``f_front`` are the friction forces of each axle divided by the mass (m/s^2).
-    The end velocity is ``seg.v0 + seg.acc * seg.duration`` of the last segment.
+    The end velocity is ``seg.v0 + seg.acc * seg.duration`` of the last segment. The pieces
+    are those of :func:`coulomb_next`, which the plant integrates directly.
     """
     drive = -v_x * omega
-    # The two breakpoints, p1 <= p2, with their forces (a per-call, allocation-light form
-    # of _breakpoints: this is the plant's hot path).
-    p1, f1, p2, f2 = a * omega, f_rear, -b * omega, f_front
-    if p1 > p2:
-        p1, f1, p2, f2 = p2, f2, p1, f1
+    p1, f1, p2, f2 = axle_breakpoints(omega, a, b, f_rear, f_front)
     segments: list[Segment] = []
-    t_left = h
-    v = v_y
-    # At most: slide to a breakpoint, cross it, slide to the next, stick: a few pieces.
-    for _ in range(6):
-        if t_left <= 0.0:
-            break
-        # Net friction just below / above v (they differ only at a breakpoint).
-        if abs(v - p1) <= 1e-12 * max(1.0, abs(p1)):
-            v = p1
-            base = f2 if p1 > p2 else (-f2 if p1 < p2 else 0.0)
-            lo, hi = base - f1 - (f2 if p1 == p2 else 0.0), base + f1 + (f2 if p1 == p2 else 0.0)
-            at = True
-        elif abs(v - p2) <= 1e-12 * max(1.0, abs(p2)):
-            v = p2
-            base = f1  # p1 < p2 here (equal breakpoints were caught above)
-            lo, hi = base - f2, base + f2
-            at = True
-        else:
-            at = False
-        if at:
-            if lo <= drive <= hi:
-                segments.append(Segment(t_left, v, 0.0))  # the axle sticks: ICR on it
-                return segments
-            acc = drive - hi if drive > hi else drive - lo
-        else:
-            force = (f1 if v > p1 else -f1) + (f2 if v > p2 else -f2)
-            acc = drive - force
-        if acc == 0.0:
-            segments.append(Segment(t_left, v, 0.0))
-            return segments
-        # The next breakpoint in the direction of motion.
-        if acc > 0.0:
-            target = p1 if p1 > v else (p2 if p2 > v else None)
-        else:
-            target = p2 if p2 < v else (p1 if p1 < v else None)
-        if target is not None:
-            t_hit = (target - v) / acc
-            if t_hit < t_left:
-                segments.append(Segment(t_hit, v, acc))
-                v = target
-                t_left -= t_hit
-                continue
-        segments.append(Segment(t_left, v, acc))
-        return segments
-    segments.append(Segment(t_left, v, 0.0))
+    v, t_left, i, more = v_y, h, 0, True
+    while more:
+        d, v0, acc, v, t_left, i, more = coulomb_next(v, t_left, i, drive, p1, f1, p2, f2)
+        segments.append(Segment(d, v0, acc))
     return segments
 
 
+@jitable
 def moreau_step(
     v_y: float, v_x: float, omega: float, h: float,
     a: float, b: float, f_rear: float, f_front: float,
@@ -131,24 +177,27 @@ def moreau_step(
     sticks, ``v`` is that breakpoint) or on one of the three linear branches.
     """
     c = v_y - h * v_x * omega
-    pts = _breakpoints(omega, a, b, f_rear, f_front)
-    for p, _ in pts:
-        lo = p + h * _force(p, pts, -1)
-        hi = p + h * _force(p, pts, +1)
+    p1, f1, p2, f2 = axle_breakpoints(omega, a, b, f_rear, f_front)
+    for p in (p1, p2):
+        lo = p + h * axle_force(p, p1, f1, p2, f2, -1)
+        hi = p + h * axle_force(p, p1, f1, p2, f2, +1)
         if lo <= c <= hi:
             return p
     # c lies on a branch where F is constant: pick the branch whose solution is consistent.
-    for v_probe in (pts[0][0] - 1.0, 0.5 * (pts[0][0] + pts[1][0]), pts[1][0] + 1.0):
-        v = c - h * _force(v_probe, pts)
-        if _same_region(v, v_probe, pts):
+    for v_probe in (p1 - 1.0, 0.5 * (p1 + p2), p2 + 1.0):
+        v = c - h * axle_force(v_probe, p1, f1, p2, f2, 0)
+        if _same_region(v, v_probe, p1, p2):
             return v
     raise AssertionError("monotone inclusion without solution")  # unreachable
 
 
-def _same_region(v: float, probe: float, pts: list[tuple[float, float]]) -> bool:
-    return all((v > p) == (probe > p) and (v < p) == (probe < p) for p, _ in pts)
+@jitable
+def _same_region(v: float, probe: float, p1: float, p2: float) -> bool:
+    return ((v > p1) == (probe > p1) and (v < p1) == (probe < p1)
+            and (v > p2) == (probe > p2) and (v < p2) == (probe < p2))
 
 
+@jitable
 def tanh_force(v_y: float, omega: float, a: float, b: float,
                f_rear: float, f_front: float, slope: float) -> float:
     """The paper's smooth approximation of (8): sgn replaced by ``tanh(slope *)``, over m."""
@@ -157,6 +206,7 @@ def tanh_force(v_y: float, omega: float, a: float, b: float,
     )
 
 
+@jitable
 def tanh_step(
     v_y: float, v_x: float, omega: float, h: float,
     a: float, b: float, f_rear: float, f_front: float, slope: float,

@@ -9,17 +9,97 @@ With Coulomb friction the lateral motion is solved exactly (:func:`coulomb_flow`
 is the pose: with ``omega`` constant and ``v_y`` linear in time over each piece, the
 integral of (19) has a closed form (:func:`pose_increment`). The step is then exact for
 any ``dt``; ``dt`` only sets where the state is sampled.
+
+The step is :func:`kinematic_step`, a function over floats that numba can compile into the
+offline loops (``@jitable``, :mod:`ssmr_common.jit`); :class:`KinematicPlant` is its shell.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
-from .friction import Segment, coulomb_flow, moreau_step, tanh_step
+from ssmr_common.jit import jitable
+
+from .friction import Segment, axle_breakpoints, coulomb_next, moreau_step, tanh_step
 from .model import RobotParams
 
+# Codes of PlantConsts.model and PlantConsts.law (numba has no strings to branch on).
+MODEL_KINEMATIC = 0
+MODEL_DYNAMIC = 1
+LAW_EXACT = 0  # friction 'coulomb', coulomb_step 'exact'
+LAW_MOREAU = 1  # friction 'coulomb', coulomb_step 'moreau'
+LAW_TANH = 2  # friction 'tanh'
 
+
+class PlantConsts(NamedTuple):
+    """Everything a plant step needs, as plain numbers: one type for both models.
+
+    Built once by :func:`kinematic_consts` or :func:`ssmr_sim.dynamic.dynamic_consts`; the
+    fields of the other model are 0. Forces are divided by the mass where named ``f_``.
+    """
+
+    model: int  # MODEL_KINEMATIC or MODEL_DYNAMIC
+    law: int  # kinematic: LAW_EXACT, LAW_MOREAU or LAW_TANH
+    a: float  # COM to rear axle (m)
+    b: float  # COM to front axle (m)
+    f_rear: float  # (mu1 N1 + mu4 N4) / m (m/s^2)
+    f_front: float  # (mu2 N2 + mu3 N3) / m (m/s^2)
+    tanh_slope: float  # slope of tanh(k v) (s/m)
+    mass: float = 0.0  # dynamic: m (kg)
+    inertia: float = 0.0  # I (kg m^2)
+    F1: float = 0.0  # rear axle friction force (N)
+    F2: float = 0.0  # front axle friction force (N)
+    g11: float = 0.0  # Delassus matrix G = W M^-1 W^T
+    g12: float = 0.0
+    g22: float = 0.0
+    det: float = 0.0  # det G
+    half_track: float = 0.0  # c (m)
+    wheel_radius: float = 0.0  # r (m)
+    torque_max: float = 0.0  # per side (N m)
+    wheel_kp: float = 0.0
+    wheel_ki: float = 0.0
+    max_step: float = 0.0  # longest mechanics sub-step (s)
+
+
+class PlantVec(NamedTuple):
+    """The whole state of a plant as plain floats, what the jitted functions pass around.
+
+    Pose and body velocities as in :class:`PlantState`; ``twist_v, twist_w`` the
+    ``step_twist`` of the last step; the rest is the dynamic plant's (0 for the kinematic).
+    """
+
+    X: float = 0.0
+    Y: float = 0.0
+    theta: float = 0.0
+    v_x: float = 0.0
+    v_y: float = 0.0
+    omega: float = 0.0
+    twist_v: float = 0.0
+    twist_w: float = 0.0
+    int_left: float = 0.0
+    int_right: float = 0.0
+    tau_left: float = 0.0
+    tau_right: float = 0.0
+    work_in: float = 0.0
+    work_friction: float = 0.0
+
+
+def kinematic_consts(robot: RobotParams, friction: str = "coulomb", tanh_slope: float = 1e6,
+                     coulomb_step: str = "exact") -> PlantConsts:
+    """The :class:`PlantConsts` of a :class:`KinematicPlant`."""
+    if friction not in ("coulomb", "tanh"):
+        raise ValueError(f"friction must be 'coulomb' or 'tanh' (got {friction!r})")
+    if coulomb_step not in ("exact", "moreau"):
+        raise ValueError(f"coulomb_step must be 'exact' or 'moreau' (got {coulomb_step!r})")
+    law = LAW_TANH if friction == "tanh" else (LAW_EXACT if coulomb_step == "exact"
+                                               else LAW_MOREAU)
+    return PlantConsts(MODEL_KINEMATIC, law, float(robot.a), float(robot.b),
+                       float(robot.f_rear), float(robot.f_front), float(tanh_slope))
+
+
+@jitable
 def _cs(phi: float) -> tuple[float, float, float, float]:
     """``(C0, S0, C1, S1)`` with ``E0 = d (C0 + i S0)``, ``E1 = d^2 (C1 + i S1)``, ``phi = omega d``.
 
@@ -50,21 +130,63 @@ def _cs(phi: float) -> tuple[float, float, float, float]:
     return s / phi, (1.0 - c) / phi, (c + phi * s - 1.0) / q, (s - phi * c) / q
 
 
-def pose_increment(theta: float, v_x: float, omega: float, seg: Segment) -> complex:
-    """World displacement ``dX + i dY`` over one piece, by (19), with ``theta`` at its start.
+@jitable
+def pose_delta(theta: float, v_x: float, omega: float, d: float, v0: float,
+               acc: float) -> tuple[float, float]:
+    """World displacement ``(dX, dY)`` over one piece, by (19), with ``theta`` at its start.
 
     ``d/dt (X + iY) = e^{i theta(t)} (v_x + i v_y(t))``, ``theta(t) = theta + omega t``,
-    ``v_y(t) = seg.v0 + seg.acc t``: ``e^{i theta} ((v_x + i v0) E0 + i acc E1)``, in real
-    arithmetic.
+    ``v_y(t) = v0 + acc t`` for ``0 <= t <= d``: ``e^{i theta} ((v_x + i v0) E0 + i acc E1)``,
+    in real arithmetic.
     """
-    d, v0, acc = seg
     C0, S0, C1, S1 = _cs(omega * d)
     dd = d * d
     re = d * (v_x * C0 - v0 * S0) - acc * dd * S1
     im = d * (v_x * S0 + v0 * C0) + acc * dd * C1
     c = math.cos(theta)
     s = math.sin(theta)
-    return complex(c * re - s * im, s * re + c * im)
+    return c * re - s * im, s * re + c * im
+
+
+def pose_increment(theta: float, v_x: float, omega: float, seg: Segment) -> complex:
+    """:func:`pose_delta` of a :class:`Segment`, as ``dX + i dY``."""
+    dx, dy = pose_delta(theta, v_x, omega, seg[0], seg[1], seg[2])
+    return complex(dx, dy)
+
+
+@jitable
+def kinematic_step(pc: PlantConsts, X: float, Y: float, theta: float, v_y: float,
+                   v_x: float, omega: float, dt: float) -> tuple[float, float, float, float]:
+    """(19), (12) over ``dt`` with ``(v_x, omega)`` held: the new ``(X, Y, theta, v_y)``.
+
+    Exact Coulomb: the pieces of :func:`coulomb_next`, each integrated in closed form.
+    Moreau or tanh: one implicit step of ``v_y``, taken linear over the step for the pose
+    integral (trapezoidal in ``v_y``).
+    """
+    dX = 0.0
+    dY = 0.0
+    if pc.law == LAW_EXACT:
+        drive = -v_x * omega
+        p1, f1, p2, f2 = axle_breakpoints(omega, pc.a, pc.b, pc.f_rear, pc.f_front)
+        v, t_left, i, more = v_y, dt, 0, True
+        d = v0 = acc = 0.0
+        while more:
+            d, v0, acc, v, t_left, i, more = coulomb_next(v, t_left, i, drive, p1, f1, p2, f2)
+            ex, ey = pose_delta(theta, v_x, omega, d, v0, acc)
+            dX += ex
+            dY += ey
+            theta += omega * d
+        return X + dX, Y + dY, theta, v0 + acc * d
+    if pc.law == LAW_MOREAU:
+        v_end = moreau_step(v_y, v_x, omega, dt, pc.a, pc.b, pc.f_rear, pc.f_front)
+    else:
+        v_end = tanh_step(v_y, v_x, omega, dt, pc.a, pc.b, pc.f_rear, pc.f_front,
+                          pc.tanh_slope)
+    acc = (v_end - v_y) / dt
+    ex, ey = pose_delta(theta, v_x, omega, dt, v_y, acc)
+    dX += ex
+    dY += ey
+    return X + dX, Y + dY, theta + omega * dt, v_y + acc * dt
 
 
 @dataclass
@@ -90,6 +212,7 @@ class KinematicPlant:
     ``friction`` is ``"coulomb"`` (exact, set-valued, with sticking) or ``"tanh"`` (the
     paper's ``tanh(tanh_slope *)``, one implicit Euler step per :meth:`step`);
     ``coulomb_step`` selects ``"exact"`` (event-driven) or ``"moreau"`` (implicit step).
+    A thin shell over :func:`kinematic_step`; ``consts`` holds its :class:`PlantConsts`.
     """
 
     def __init__(
@@ -100,18 +223,13 @@ class KinematicPlant:
         coulomb_step: str = "exact",
         state: PlantState | None = None,
     ) -> None:
-        if friction not in ("coulomb", "tanh"):
-            raise ValueError(f"friction must be 'coulomb' or 'tanh' (got {friction!r})")
-        if coulomb_step not in ("exact", "moreau"):
-            raise ValueError(f"coulomb_step must be 'exact' or 'moreau' (got {coulomb_step!r})")
         self.robot = robot or RobotParams()
+        self.consts = kinematic_consts(self.robot, friction, tanh_slope, coulomb_step)
         self.friction = friction
         self.tanh_slope = tanh_slope
         self.coulomb_step = coulomb_step
         self.state = state or PlantState()
         self.step_twist = (0.0, 0.0)  # (v_x, omega) realised over the last step
-        r = self.robot
-        self._args = (r.a, r.b, r.f_rear, r.f_front)
 
     def reset(self, X: float = 0.0, Y: float = 0.0, theta: float = 0.0) -> None:
         self.state = PlantState(X, Y, theta)
@@ -120,29 +238,23 @@ class KinematicPlant:
     def step(self, v_x: float, omega: float, dt: float) -> PlantState:
         """Advance by ``dt`` with ``(v_x, omega)`` held; returns the new state (also kept)."""
         st = self.state
-        if self.friction == "coulomb" and self.coulomb_step == "exact":
-            segments = coulomb_flow(st.v_y, v_x, omega, dt, *self._args)
-        else:
-            if self.friction == "coulomb":
-                v_end = moreau_step(st.v_y, v_x, omega, dt, *self._args)
-            else:
-                v_end = tanh_step(st.v_y, v_x, omega, dt, *self._args, self.tanh_slope)
-            # v_y is taken linear over the step for the pose integral (trapezoidal in v_y).
-            segments = [Segment(dt, st.v_y, (v_end - st.v_y) / dt)]
-        theta = st.theta
-        dz = 0j
-        for seg in segments:
-            dz += pose_increment(theta, v_x, omega, seg)
-            theta += omega * seg.duration
-        last = segments[-1]
-        st.X += dz.real
-        st.Y += dz.imag
-        st.theta = theta
+        st.X, st.Y, st.theta, st.v_y = kinematic_step(self.consts, st.X, st.Y, st.theta,
+                                                      st.v_y, v_x, omega, dt)
         st.v_x = v_x
         st.omega = omega
-        st.v_y = last.v0 + last.acc * last.duration
         self.step_twist = (v_x, omega)
         return st
+
+    def vec(self) -> PlantVec:
+        """The state as a :class:`PlantVec` (for the jitable functions)."""
+        st = self.state
+        return PlantVec(st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega, *self.step_twist)
+
+    def load(self, ps: PlantVec) -> None:
+        """Take the state from a :class:`PlantVec` (in place: ``state`` stays the same object)."""
+        st = self.state
+        st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega = ps[:6]
+        self.step_twist = (ps.twist_v, ps.twist_w)
 
 
 def make_plant(params):

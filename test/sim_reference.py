@@ -99,40 +99,56 @@ def _state_row(p) -> tuple:
     return row
 
 
-def _direct_rows(name: str, cmds: dict[str, np.ndarray]) -> np.ndarray:
+def direct_inputs(name: str, cmds: dict[str, np.ndarray]) -> tuple[dict, np.ndarray]:
+    """(plant keyword arguments, (n, 3) inputs) of a direct case: (v_x, omega, dt) per step,
+    or (tau_left, tau_right, h) for ``dynamic_torque``."""
     rng = random.Random(name)
-    rows = []
     if name.endswith("_direct"):  # closed_loop.run's direct path: sub steps per period
         key = "cmd_gamma40" if "gamma40" in name else "cmd_gamma8"
-        sim = SimParams(**PAPER, model="dynamic" if name.startswith("dynamic") else "kinematic")
-        p = make_plant(sim)
-        dt = 1.0 / sim.step_rate
-        for v, w in cmds[key]:
-            p.step(float(v), float(w), dt)
-            rows.append(_state_row(p))
-        return np.array(rows, dtype=float)
+        kind = dict(model="dynamic" if name.startswith("dynamic") else "kinematic")
+        dt = 1.0 / SimParams().step_rate
+        return kind, np.column_stack([cmds[key], np.full(len(cmds[key]), dt)])
     if name == "dynamic_torque":
-        p = DynamicPlant()
-        p.reset(0.5, -0.25, 1.0)
+        rows = []
         for _ in range(3000):
             tl, tr = rng.uniform(-0.15, 0.15), rng.uniform(-0.15, 0.15)
-            p.step_torque(tl, tr, rng.choice((1e-4, 5e-4, 2e-3)))
-            rows.append(_state_row(p))
-        return np.array(rows, dtype=float)
+            rows.append((tl, tr, rng.choice((1e-4, 5e-4, 2e-3))))
+        return dict(model="dynamic", initial_pose=(0.5, -0.25, 1.0)), np.array(rows)
     if name == "dynamic_uneven":
-        p = DynamicPlant(max_step=7e-4)
+        kind = dict(model="dynamic", max_step=7e-4)
     else:
-        friction = "tanh" if "tanh" in name else "coulomb"
-        step = "moreau" if "moreau" in name else "exact"
-        p = KinematicPlant(friction=friction, coulomb_step=step, tanh_slope=1e4)
-    p.reset(0.0, 1.0, -0.3)
+        kind = dict(model="kinematic", friction="tanh" if "tanh" in name else "coulomb",
+                    coulomb_step="moreau" if "moreau" in name else "exact", tanh_slope=1e4)
+    kind["initial_pose"] = (0.0, 1.0, -0.3)
+    rows = []
     v, w = 0.0, 0.0
-    for i in range(1000 if isinstance(p, DynamicPlant) else 3000):
+    for i in range(1000 if kind["model"] == "dynamic" else 3000):
         if i % 7 == 0:  # piecewise-constant inputs, sometimes reversing, sometimes zero
             v = rng.choice((0.0, rng.uniform(-3.0, 3.0)))
             w = rng.choice((0.0, rng.uniform(-9.0, 9.0), -w))
-        dt = rng.choice((5e-4, 1e-3, 0.0123, 0.05, 0.2))
-        p.step(v, w, dt)
+        rows.append((v, w, rng.choice((5e-4, 1e-3, 0.0123, 0.05, 0.2))))
+    return kind, np.array(rows)
+
+
+def direct_plant(kind: dict):
+    """The plant of a direct case, at its start pose."""
+    kw = dict(kind)
+    pose = kw.pop("initial_pose", (0.0, 1.0, 0.0))
+    if kw.pop("model") == "dynamic":
+        p = DynamicPlant(**kw)
+    else:
+        p = KinematicPlant(**kw)
+    p.reset(*pose)
+    return p
+
+
+def _direct_rows(name: str, cmds: dict[str, np.ndarray]) -> np.ndarray:
+    kind, inputs = direct_inputs(name, cmds)
+    p = direct_plant(kind)
+    step = p.step_torque if name == "dynamic_torque" else p.step
+    rows = []
+    for a, b, h in inputs.tolist():
+        step(a, b, h)
         rows.append(_state_row(p))
     return np.array(rows, dtype=float)
 
