@@ -136,6 +136,21 @@ def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec
 run_driver = compile_fast(run_driver_py)
 
 
+def run_plant_py(pc: PlantConsts, ps: PlantVec, inputs: np.ndarray) -> np.ndarray:
+    """The plant alone: one :func:`~ssmr_sim.driver.plant_step` per row ``(v_x, omega, dt)``
+    of ``inputs``; one row of the :class:`~ssmr_sim.plant.PlantVec` after each."""
+    out = np.empty((inputs.shape[0], len(ps)))
+    for k in range(inputs.shape[0]):
+        ps = plant_step(pc, ps, inputs[k, 0], inputs[k, 1], inputs[k, 2])
+        for c in range(len(ps)):
+            out[k, c] = ps[c]
+    return out
+
+
+#: :func:`run_plant_py`, compiled when numba is on.
+run_plant = compile_fast(run_plant_py)
+
+
 def open_loop(sim: SimParams, commands: np.ndarray, odom_rate: float | None = None, *,
               compiled: bool = True) -> np.ndarray:
     """:func:`run_driver` of ``sim`` through ``commands`` (``compiled=False``: the plain

@@ -60,7 +60,7 @@ from dataclasses import dataclass
 from ssmr_common.jit import jitable
 
 from .model import RobotParams
-from .plant import MODEL_DYNAMIC, PlantConsts, PlantState, PlantVec, pose_delta
+from .plant import MODEL_DYNAMIC, PlantConsts, PlantState, PlantVec, new_vec, pose_delta
 
 
 @dataclass(frozen=True)
@@ -202,15 +202,6 @@ def torque_step(pc: PlantConsts, ps: PlantVec, tau_left: float, tau_right: float
 
 
 @jitable
-def _violation(s: int, lam: float, F: float, u: float, g: float, h: float,
-               scale: float) -> float:
-    """How far one axle's case breaks its own condition (<= 0: met), as a velocity / scale."""
-    if s:
-        return -s * u / scale  # sliding along s needs s u >= 0
-    return (abs(lam) - F) * h * g / scale  # sticking needs |lambda| <= F; excess as h G_jj
-
-
-@jitable
 def contact(q1: float, q2: float, h: float, F1: float, F2: float, g11: float, g12: float,
             g22: float, det: float) -> tuple[float, float]:
     """Solve ``u = q - h G lambda``, ``lambda_j in F_j Sgn(u_j)`` exactly (9 cases).
@@ -238,8 +229,10 @@ def contact(q1: float, q2: float, h: float, F1: float, F2: float, g11: float, g1
                 l2 = (g11 * q2 - g12 * q1) / (h * det)
             u1 = q1 - h * (g11 * l1 + g12 * l2)
             u2 = q2 - h * (g12 * l1 + g22 * l2)
-            bad = max(0.0, _violation(s1, l1, F1, u1, g11, h, scale))
-            bad = max(bad, _violation(s2, l2, F2, u2, g22, h, scale))
+            # Sliding along s needs s u >= 0; sticking needs |lambda| <= F (the excess as a
+            # velocity, h G_jj). The worst of the two axles, relative to scale.
+            bad = max(0.0, -s1 * u1 / scale if s1 else (abs(l1) - F1) * h * g11 / scale)
+            bad = max(bad, -s2 * u2 / scale if s2 else (abs(l2) - F2) * h * g22 / scale)
             if bad <= 0.0:
                 return l1, l2
             if bad < best_bad:
@@ -305,9 +298,10 @@ class DynamicPlant:
     def vec(self) -> PlantVec:
         """The state as a :class:`~ssmr_sim.plant.PlantVec` (for the jitable functions)."""
         st = self.state
-        return PlantVec(st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega, *self.step_twist,
-                        self._int_left, self._int_right, self.tau_left, self.tau_right,
-                        self.work_in, self.work_friction)
+        tw = self.step_twist
+        return new_vec(PlantVec, (st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega, tw[0], tw[1],
+                                  self._int_left, self._int_right, self.tau_left,
+                                  self.tau_right, self.work_in, self.work_friction))
 
     def load(self, ps: PlantVec) -> None:
         """Take the state from a :class:`~ssmr_sim.plant.PlantVec` (``state`` stays the same

@@ -86,6 +86,11 @@ class PlantVec(NamedTuple):
     work_friction: float = 0.0
 
 
+#: ``new_vec(PlantVec, values)``: a PlantVec from all its values, in a third of the time of
+#: ``PlantVec(*values)`` (a NamedTuple's ``__new__`` is Python code); for the Python shells.
+new_vec = tuple.__new__
+
+
 def kinematic_consts(robot: RobotParams, friction: str = "coulomb", tanh_slope: float = 1e6,
                      coulomb_step: str = "exact") -> PlantConsts:
     """The :class:`PlantConsts` of a :class:`KinematicPlant`."""
@@ -248,7 +253,9 @@ class KinematicPlant:
     def vec(self) -> PlantVec:
         """The state as a :class:`PlantVec` (for the jitable functions)."""
         st = self.state
-        return PlantVec(st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega, *self.step_twist)
+        tw = self.step_twist
+        return new_vec(PlantVec, (st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega, tw[0], tw[1],
+                                  0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
     def load(self, ps: PlantVec) -> None:
         """Take the state from a :class:`PlantVec` (in place: ``state`` stays the same object)."""

@@ -6,8 +6,8 @@ Three paths over the same jitable functions, each against ``test/data/sim_refere
 * :data:`ssmr_sim.batch.run_driver`, compiled: the driver and plant through the recorded
   commands, as ``closed_loop.run`` drives them;
 * :func:`ssmr_sim.batch.run_driver_py`, the same function run by the interpreter;
-* a compiled loop of ``plant_step`` / ``torque_step`` over the uneven steps of the direct
-  cases (the plant alone, steps of 0.5 ms to 0.2 s).
+* :data:`ssmr_sim.batch.run_plant` (and a loop of ``torque_step``), compiled and interpreted,
+  over the steps of the direct cases (the plant alone, steps of 0.5 ms to 0.2 s).
 """
 
 import numpy as np
@@ -16,7 +16,6 @@ import sim_reference as ref
 
 from ssmr_common import jit
 from ssmr_sim import batch
-from ssmr_sim.driver import plant_step
 from ssmr_sim.dynamic import torque_step
 from ssmr_sim.params import SimParams
 from ssmr_sim.plant import PlantVec
@@ -60,28 +59,31 @@ def test_the_odometry_rate_override_is_that_of_simulate():
     assert rows[1, 0] == 1.0 / 500.0 and rows.shape == (51, len(batch.COLUMNS))
 
 
-def _steps_py(pc, ps, inputs, torque, out):
-    """Each input row (a, b, h): ``plant_step`` with (v_x, omega, dt) or ``torque_step``."""
+def _torque_steps_py(pc, ps, inputs):
+    """Each input row (tau_left, tau_right, h): one ``torque_step``."""
+    out = np.empty((inputs.shape[0], len(ps)))
     for k in range(inputs.shape[0]):
-        if torque:
-            ps = torque_step(pc, ps, inputs[k, 0], inputs[k, 1], inputs[k, 2])
-        else:
-            ps = plant_step(pc, ps, inputs[k, 0], inputs[k, 1], inputs[k, 2])
+        ps = torque_step(pc, ps, inputs[k, 0], inputs[k, 1], inputs[k, 2])
         for c in range(len(ps)):
             out[k, c] = ps[c]
+    return out
 
 
-_steps = jit.compile_fast(_steps_py)
+_torque_steps = jit.compile_fast(_torque_steps_py)
 
 
-@needs_numba
+@pytest.mark.parametrize("compiled", [pytest.param(True, marks=needs_numba), False],
+                         ids=["compiled", "interpreted"])
 @pytest.mark.parametrize("name", ref.DIRECT_CASES)
-def test_compiled_plant_steps_are_the_recorded_ones(name):
+def test_plant_steps_are_the_recorded_ones(name, compiled):
     kind, inputs = ref.direct_inputs(name, CMDS)
     p = ref.direct_plant(kind)
-    out = np.empty((len(inputs), len(PlantVec._fields)))
     ps = PlantVec(*(float(x) for x in p.vec()))
-    _steps(p.consts, ps, np.ascontiguousarray(inputs), name == "dynamic_torque", out)
+    if name == "dynamic_torque":
+        steps = _torque_steps if compiled else _torque_steps_py
+    else:
+        steps = batch.run_plant if compiled else batch.run_plant_py
+    out = steps(p.consts, ps, np.ascontiguousarray(inputs))
     f = PlantVec._fields
     cols = [f.index(k) for k in ("X", "Y", "theta", "v_x", "v_y", "omega", "twist_v",
                                  "twist_w")]
