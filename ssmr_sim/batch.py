@@ -12,7 +12,13 @@ installed). Both give the rows of a :class:`RobotDriver` run bit for bit (tested
 Use::
 
     s = driver_setup(sim, len(commands) + 1)        # consts, initial states, buffers, noise
-    rows = run_driver(*s, commands)                 # (n + 1, len(COLUMNS)) float64
+    rows = np.empty((len(commands) + 1, len(COLUMNS)))
+    run_driver(*s, commands, rows)                  # commands: (n, 2) float64
+    # or all at once: rows = open_loop(sim, commands)
+
+A setup serves one run (the buffers are used in place). Interpreted, the same function runs
+on Python lists (``driver_setup(..., lists=True)``): numpy's scalars would make the
+interpreter five times slower.
 
 The same pieces make a full closed loop: see :func:`run_driver_py` for the calls.
 """
@@ -20,11 +26,11 @@ The same pieces make a full closed loop: see :func:`run_driver_py` for the calls
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from ssmr_common.jit import compile_fast
+from ssmr_common import jit
 
 from .driver import (
     HIST_STRIDE,
@@ -62,35 +68,38 @@ class DriverSetup(NamedTuple):
     pc: PlantConsts
     ds: DriverVec  # at time 0, the start pose recorded
     ps: PlantVec  # at rest at initial_pose
-    queue: np.ndarray  # float64, QUEUE_STRIDE per command on its way
-    hist: np.ndarray  # float64, HIST_STRIDE per odometry sample kept
-    noise: np.ndarray  # float64, NOISE_DRAWS per odometry message (empty when not noisy)
+    queue: Any  # float64 array (lists: a list), QUEUE_STRIDE per command on its way
+    hist: Any  # HIST_STRIDE per odometry sample kept
+    noise: Any  # NOISE_DRAWS per odometry message (empty when not noisy)
 
 
-def driver_setup(sim: SimParams, messages: int, odom_rate: float | None = None) -> DriverSetup:
+def driver_setup(sim: SimParams, messages: int, odom_rate: float | None = None, *,
+                 lists: bool = False) -> DriverSetup:
     """Constants, initial states, buffers and the noise draws of ``messages`` odometry
-    messages for a run of ``sim`` (``odom_rate`` overrides its rate, as in ``simulate``)."""
+    messages for a run of ``sim`` (``odom_rate`` overrides its rate, as in ``simulate``);
+    the buffers as numpy arrays (for compiled code) or, ``lists``, Python lists."""
     if odom_rate is not None:
         sim = replace(sim, odom_rate=float(odom_rate))
     dc = driver_consts(sim)
     plant = make_plant(sim)
     ps = PlantVec(*(float(x) for x in plant.vec()))  # one signature for numba: all floats
-    queue = np.zeros(QUEUE_STRIDE * queue_capacity(dc))
-    hist = np.zeros(HIST_STRIDE * hist_capacity(dc))
+    queue = [0.0] * (QUEUE_STRIDE * queue_capacity(dc))
+    hist = [0.0] * (HIST_STRIDE * hist_capacity(dc))
     ds = driver_start(dc, ps, hist)
-    noise = np.array(draw_noise(sim.seed, messages) if dc.noisy else [], dtype=np.float64)
+    noise = draw_noise(sim.seed, messages) if dc.noisy else []
+    if not lists:
+        queue, hist, noise = (np.array(x, dtype=np.float64) for x in (queue, hist, noise))
     return DriverSetup(dc, plant.consts, ds, ps, queue, hist, noise)
 
 
 def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec,
-                  queue: np.ndarray, hist: np.ndarray, noise: np.ndarray,
-                  commands: np.ndarray) -> np.ndarray:
+                  queue: Any, hist: Any, noise: Any, commands: Any, rows: Any) -> Any:
     """``len(commands)`` odometry periods, command ``k`` sent at ``k T``: ``n + 1`` rows.
 
-    ``commands`` is ``(n, 2)`` float64 (v_x, omega); ``queue`` and ``hist`` are used in place.
+    ``commands``: ``(n, 2)`` (v_x, omega); ``rows``: ``(n + 1, len(COLUMNS))``, filled and
+    returned; numpy arrays (compiled) or lists of lists. ``queue``, ``hist`` change in place.
     """
-    n = commands.shape[0]
-    rows = np.empty((n + 1, len(COLUMNS)))
+    n = len(commands)
     T = dc.odom_period
     av = 0.0
     aw = 0.0
@@ -120,8 +129,8 @@ def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec
         r[17] = ps.twist_w
         if k == n:
             break
-        v = commands[k, 0]
-        w = commands[k, 1]
+        v = commands[k][0]
+        w = commands[k][1]
         if dc.trivial:
             for _ in range(dc.substeps):
                 ps = plant_step(pc, ps, v, w, dc.dt)
@@ -133,28 +142,47 @@ def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec
 
 
 #: :func:`run_driver_py`, compiled by numba when it is on (see :mod:`ssmr_common.jit`).
-run_driver = compile_fast(run_driver_py)
+run_driver = jit.compile_fast(run_driver_py)
 
 
-def run_plant_py(pc: PlantConsts, ps: PlantVec, inputs: np.ndarray) -> np.ndarray:
+def run_plant_py(pc: PlantConsts, ps: PlantVec, inputs: Any, out: Any) -> Any:
     """The plant alone: one :func:`~ssmr_sim.driver.plant_step` per row ``(v_x, omega, dt)``
-    of ``inputs``; one row of the :class:`~ssmr_sim.plant.PlantVec` after each."""
-    out = np.empty((inputs.shape[0], len(ps)))
-    for k in range(inputs.shape[0]):
-        ps = plant_step(pc, ps, inputs[k, 0], inputs[k, 1], inputs[k, 2])
+    of ``inputs``; row ``k`` of ``out`` (filled and returned) the
+    :class:`~ssmr_sim.plant.PlantVec` after step ``k``. Arrays or lists, as run_driver."""
+    for k in range(len(inputs)):
+        row = inputs[k]
+        ps = plant_step(pc, ps, row[0], row[1], row[2])
+        o = out[k]
         for c in range(len(ps)):
-            out[k, c] = ps[c]
+            o[c] = ps[c]
     return out
 
 
 #: :func:`run_plant_py`, compiled when numba is on.
-run_plant = compile_fast(run_plant_py)
+run_plant = jit.compile_fast(run_plant_py)
 
 
-def open_loop(sim: SimParams, commands: np.ndarray, odom_rate: float | None = None, *,
+def open_loop(sim: SimParams, commands: Any, odom_rate: float | None = None, *,
               compiled: bool = True) -> np.ndarray:
-    """:func:`run_driver` of ``sim`` through ``commands`` (``compiled=False``: the plain
-    function, whichever path is on)."""
+    """:func:`run_driver` of ``sim`` through ``commands``, as an ``(n + 1, 18)`` array.
+
+    Compiled when numba is on and ``compiled``; else the plain function, on lists.
+    """
     cmd = np.ascontiguousarray(commands, dtype=np.float64).reshape(-1, 2)
-    s = driver_setup(sim, len(cmd) + 1, odom_rate)
-    return (run_driver if compiled else run_driver_py)(*s, cmd)
+    n = len(cmd)
+    if compiled and jit.is_compiled(run_driver):
+        rows = np.empty((n + 1, len(COLUMNS)))
+        return run_driver(*driver_setup(sim, n + 1, odom_rate), cmd, rows)
+    rows = [[0.0] * len(COLUMNS) for _ in range(n + 1)]
+    run_driver_py(*driver_setup(sim, n + 1, odom_rate, lists=True), cmd.tolist(), rows)
+    return np.array(rows, dtype=np.float64)
+
+
+def plant_rows(pc: PlantConsts, ps: PlantVec, inputs: Any, *, compiled: bool = True
+               ) -> np.ndarray:
+    """:func:`run_plant` over ``inputs`` ``(n, 3)``, as an ``(n, 14)`` array (see open_loop)."""
+    inp = np.ascontiguousarray(inputs, dtype=np.float64).reshape(-1, 3)
+    ps = PlantVec(*(float(x) for x in ps))
+    if compiled and jit.is_compiled(run_plant):
+        return run_plant(pc, ps, inp, np.empty((len(inp), len(ps))))
+    return np.array(run_plant_py(pc, ps, inp.tolist(), [[0.0] * len(ps) for _ in inp]))

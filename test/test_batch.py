@@ -59,9 +59,8 @@ def test_the_odometry_rate_override_is_that_of_simulate():
     assert rows[1, 0] == 1.0 / 500.0 and rows.shape == (51, len(batch.COLUMNS))
 
 
-def _torque_steps_py(pc, ps, inputs):
+def _torque_steps_py(pc, ps, inputs, out):
     """Each input row (tau_left, tau_right, h): one ``torque_step``."""
-    out = np.empty((inputs.shape[0], len(ps)))
     for k in range(inputs.shape[0]):
         ps = torque_step(pc, ps, inputs[k, 0], inputs[k, 1], inputs[k, 2])
         for c in range(len(ps)):
@@ -78,12 +77,12 @@ _torque_steps = jit.compile_fast(_torque_steps_py)
 def test_plant_steps_are_the_recorded_ones(name, compiled):
     kind, inputs = ref.direct_inputs(name, CMDS)
     p = ref.direct_plant(kind)
-    ps = PlantVec(*(float(x) for x in p.vec()))
     if name == "dynamic_torque":
-        steps = _torque_steps if compiled else _torque_steps_py
+        ps = PlantVec(*(float(x) for x in p.vec()))
+        out = np.empty((len(inputs), len(ps)))
+        (_torque_steps if compiled else _torque_steps_py)(p.consts, ps, inputs, out)
     else:
-        steps = batch.run_plant if compiled else batch.run_plant_py
-    out = steps(p.consts, ps, np.ascontiguousarray(inputs))
+        out = batch.plant_rows(p.consts, p.vec(), inputs, compiled=compiled)
     f = PlantVec._fields
     cols = [f.index(k) for k in ("X", "Y", "theta", "v_x", "v_y", "omega", "twist_v",
                                  "twist_w")]
