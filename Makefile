@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo experiment test lint bench compiled clean
+.PHONY: venv demo experiment test lint bench clean
 
 venv: $(STAMP)
 
@@ -31,21 +31,8 @@ experiment: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test
 
-# The same package with the cores compiled by mypyc, in build/mypyc/ (the source tree and
-# the venv's editable install stay plain Python). Use it with PYTHONPATH=build/mypyc.
-COMPILED := build/mypyc/.built
-compiled: $(COMPILED)
-
-$(COMPILED): $(STAMP) setup.py $(wildcard ssmr_*/*.py)
-	rm -rf build/mypyc
-	SSMR_MYPYC=1 $(BIN)/python -m pip install --quiet --no-deps --no-build-isolation \
-	    --target build/mypyc .
-	rm -rf build/mypyc-c build/lib.* build/temp.* build/bdist.*
-	touch $(COMPILED)
-
-# Every benchmark with modest durations; tables printed, JSON in bench/results/. The core
-# benchmark runs twice: plain Python, then the mypyc build.
-bench: $(STAMP) $(COMPILED)
+# Every benchmark with modest durations; tables printed, JSON in bench/results/.
+bench: $(STAMP)
 	$(BIN)/python bench/run_all.py
 
 lint: $(STAMP)

@@ -1,36 +1,10 @@
 """ament_python package ssmr_stabilizer: `colcon build` on ROS 2 Jazzy, or `pip install`."""
 
-import os
 from glob import glob
 
 from setuptools import setup
 
 package_name = "ssmr_stabilizer"
-
-# The pure cores and the offline loop, compiled to C extensions by mypyc when SSMR_MYPYC=1
-# (needs mypy, see requirements.txt): the same source, the same results to the bit, about
-# twice the speed of the offline closed loop (bench/README.md). Unset, the package is plain
-# Python, which is what colcon builds on a ROS install without mypy.
-MYPYC_MODULES = [
-    "ssmr_common/angles.py",
-    "ssmr_control/oscillator.py",
-    "ssmr_control/sampled.py",
-    "ssmr_control/stabilizer.py",
-    "ssmr_control/transform.py",
-    "ssmr_sim/driver.py",
-    "ssmr_sim/dynamic.py",
-    "ssmr_sim/friction.py",
-    "ssmr_sim/model.py",
-    "ssmr_sim/plant.py",
-    "ssmr_tools/closed_loop.py",
-]
-ext_modules = []
-if os.environ.get("SSMR_MYPYC") == "1":
-    from mypyc.build import mypycify
-
-    # Only the compiled modules must type-check; what they import is checked silently.
-    ext_modules = mypycify(["--follow-imports=silent", *MYPYC_MODULES], opt_level="3",
-                           target_dir="build/mypyc-c")
 
 setup(
     name=package_name,
@@ -44,8 +18,7 @@ setup(
     # ROS dependencies come from package.xml (rosdep) or the ros-jazzy-* wheels; pip must
     # not resolve them (PyPI's "launch" and friends are unrelated projects).
     install_requires=["setuptools"],
-    ext_modules=ext_modules,
-    zip_safe=not ext_modules,
+    zip_safe=True,
     maintainer="ssmr_stabilizer maintainers",
     maintainer_email="ssmr-stabilizer@example.com",
     description="Oscillator stabilizer and simulator for a skid-steering mobile robot",

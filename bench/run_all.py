@@ -24,16 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "bench"
-#: Benchmarks of the mypyc build: skipped until `make compiled` made it.
-COMPILED = ROOT / "build" / "mypyc" / ".built"
-NEEDS_COMPILED = ("core_mypyc", "build")
-
-#: name -> (script, arguments[, environment]): modest durations, minutes in all.
+#: name -> (script, arguments): modest durations, minutes in all.
 SCRIPTS = {
     "core": ("bench_core.py", ["--repeats", "7"]),
-    # The same on the cores compiled by mypyc (`make compiled`; skipped when not built).
-    "core_mypyc": ("bench_core.py", ["--repeats", "7"], {"SSMR_IMPORT_ROOT": "build/mypyc"}),
-    "build": ("bench_build.py", ["--rounds", "5", "--passes", "5"]),
     "memory": ("bench_memory.py", ["--duration", "10", "--long-duration", "20"]),
     "ros_loop": ("bench_ros_loop.py", ["--rate", "1000", "--seconds", "5"]),
     "recorder": ("bench_recorder.py", ["--duration", "10", "--baseline", "--search", "2000",
@@ -68,22 +61,17 @@ def machine() -> dict:
 
 
 def run(name: str, out: Path) -> dict:
-    script, args, *extra = SCRIPTS[name]
-    extra_env = extra[0] if extra else {}
+    script, args = SCRIPTS[name]
     path = BENCH / script
     js = out / f"{name}.json"
     cmd = [sys.executable, str(path.relative_to(ROOT)), *args, "--json",
            str(js.relative_to(ROOT) if js.is_relative_to(ROOT) else js)]
-    shown = " ".join([f"{k}={shlex.quote(v)}" for k, v in extra_env.items()]
-                     + [".venv/bin/python" if c == sys.executable else shlex.quote(c)
-                        for c in cmd])
+    shown = " ".join(".venv/bin/python" if c == sys.executable else shlex.quote(c)
+                     for c in cmd)
     if not path.exists():
         return {"command": shown, "skipped": f"{script} not found"}
-    if name in NEEDS_COMPILED and not COMPILED.exists():
-        return {"command": shown, "skipped": "build/mypyc not built: make compiled"}
     print(f"\n=== {name}: {shown}", flush=True)
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
-               **{k: str(ROOT / v) for k, v in extra_env.items()})
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     t0 = time.monotonic()
     lines = []
     p = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
@@ -110,7 +98,7 @@ def _get(d, *keys, default=None):
 def headlines(name: str, data: dict) -> list[tuple[str, str, str]]:
     """(figure, value, baseline or target) rows of one benchmark's JSON."""
     rows = []
-    if name in ("core", "core_mypyc"):
+    if name == "core":
         c = data["controller"]
         rows.append(("controller step, continuous (us CPU)",
                      f"{c['continuous_us']['cpu_median']:.2f}",
@@ -133,15 +121,6 @@ def headlines(name: str, data: dict) -> list[tuple[str, str, str]]:
                              f"{e['s']['cpu_median']:.3f} s CPU, {e['s']['wall_median']:.3f} s"
                              f" wall ({e['realtime_multiple_wall']:.1f}x) for 10 s"
                              + (" (target >= 100x)" if k.endswith("continuous") else "")))
-    elif name == "build":
-        for k, f in data["figures"].items():
-            what = ("controller step, continuous" if k == "controller_step_us" else
-                    "closed loop " + k.removeprefix("closed_loop_").removesuffix("_s"))
-            rt = f.get("realtime_multiple")
-            rows.append((f"{what}: mypyc speed-up", f"{f['speedup']:.2f}x",
-                         f"paired rounds {f['speedup_min']:.2f}-{f['speedup_max']:.2f}x"
-                         + (f"; {rt['python']:.1f}x -> {rt['mypyc']:.1f}x real time" if rt
-                            else f"; {f['python']:.2f} -> {f['mypyc']:.2f} us")))
     elif name == "memory":
         for scen in ("baseline", "ours") if "baseline" in data else ():
             for p, e in data[scen]["processes"].items():

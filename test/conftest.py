@@ -8,13 +8,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-# SSMR_IMPORT_ROOT: import the package from there instead (a mypyc build, test_compiled.py).
-if os.environ.get("SSMR_IMPORT_ROOT"):
-    sys.path.insert(0, os.environ["SSMR_IMPORT_ROOT"])
-    import ssmr_sim.plant
-
-    assert ssmr_sim.plant.__file__.startswith(os.environ["SSMR_IMPORT_ROOT"]), \
-        ssmr_sim.plant.__file__
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 _DOMAIN_DIR = Path(os.environ.get("SSMR_DOMAIN_LOCKS", "/tmp/ssmr_ros_domains"))
