@@ -10,6 +10,12 @@
    tanh) and of the dynamic plant, fed the commands of the same run at the 2 kHz step.
 3. Offline closed loop: ``simulate()`` of config/paper_gamma8.yaml, 10 s at 2 kHz, wall
    time and multiple of real time.
+4. The simulator side compiled by numba (:mod:`ssmr_sim.batch`, when numba is on): plant
+   steps per second of ``run_plant`` against the plain-Python plants of 2.; the driver and
+   plant through the commands of a closed-loop run (``run_driver``) against the same loop
+   over the plain-Python classes (the paper's 10 s, and ``minitracker.yaml``'s 20 s with its
+   driver conditions); and what compiling costs in a fresh process: importing numba, the
+   first call with an empty cache (compiling) and with a filled one (loading).
 
 Every figure is the median over ``--repeats`` passes of the CPU time of this thread (gc off
 while timing, like timeit); wall-clock medians are given beside them. Ratios are taken
@@ -17,8 +23,7 @@ between figures of the same run. The machine is shared: lean on the ratios.
 
     .venv/bin/python bench/bench_core.py [--repeats 7] [--duration 10] [--json FILE]
 
-``SSMR_IMPORT_ROOT=build/mypyc`` runs the same on the mypyc build of the cores (``make
-compiled``); the header says which build ran.
+``SSMR_NUMBA=0`` skips 4.; the header says which path is on (``ssmr_common.jit.describe``).
 
 ``--spin closed_loop|controller|sampled`` runs only that workload over and over for
 ``--seconds``, for a sampling profiler to attach to, e.g.
@@ -34,7 +39,9 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -42,16 +49,16 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-# SSMR_IMPORT_ROOT=build/mypyc: the same benchmarks on the mypyc build (`make compiled`).
-if os.environ.get("SSMR_IMPORT_ROOT"):
-    sys.path.insert(0, os.environ["SSMR_IMPORT_ROOT"])
 
+from ssmr_common import jit  # noqa: E402
 from ssmr_control.params import ControllerParams  # noqa: E402
 from ssmr_control.stabilizer import Stabilizer  # noqa: E402
+from ssmr_sim.driver import RobotDriver  # noqa: E402
 from ssmr_sim.plant import make_plant  # noqa: E402
 from ssmr_tools.experiment import load_params, simulate  # noqa: E402
 
 CONFIG = ROOT / "config" / "paper_gamma8.yaml"
+MINITRACKER = ROOT / "config" / "minitracker.yaml"
 RATE = 2000.0  # the paper's control rate (Hz)
 
 # Targets of issue 7.
@@ -296,14 +303,17 @@ def _pct(a: np.ndarray) -> dict:
 
 
 # -- 2. plant step ----------------------------------------------------------------------------
+PLANT_KINDS = {
+    "coulomb_exact": dict(model="kinematic", friction="coulomb", coulomb_step="exact"),
+    "coulomb_moreau": dict(model="kinematic", friction="coulomb", coulomb_step="moreau"),
+    "tanh": dict(model="kinematic", friction="tanh"),
+    "dynamic": dict(model="dynamic"),
+}
+
+
 def bench_plants(sim, cmds, repeats) -> dict:
     dt = 1.0 / sim.step_rate
-    kinds = {
-        "coulomb_exact": dict(model="kinematic", friction="coulomb", coulomb_step="exact"),
-        "coulomb_moreau": dict(model="kinematic", friction="coulomb", coulomb_step="moreau"),
-        "tanh": dict(model="kinematic", friction="tanh"),
-        "dynamic": dict(model="dynamic"),
-    }
+    kinds = PLANT_KINDS
     res = {"dt": dt, "steps": len(cmds)}
     for name, change in kinds.items():
         try:
@@ -349,6 +359,125 @@ def bench_closed_loop(ctrl, sim, duration, repeats) -> dict:
     return res
 
 
+# -- 4. the simulator side compiled by numba ---------------------------------------------------
+def plain_open_loop(sim, cmds) -> None:
+    """The driver and plant through ``cmds`` as closed_loop.run drives them (no controller):
+    the plain-Python classes, what :func:`ssmr_sim.batch.run_driver` compiles."""
+    drv = RobotDriver(make_plant(sim), sim)
+    if drv.trivial:
+        step, sub, dt = drv.plant.step, drv.substeps, drv.dt
+        for v, w in cmds:
+            for _ in range(sub):
+                step(v, w, dt)
+        return
+    T = drv.odom_period
+    for k, (v, w) in enumerate(cmds):
+        t = k * T
+        drv.odometry(t)
+        drv.command(t, v, w)
+        drv.advance((k + 1) * T)
+
+
+# A fresh interpreter: import numba, import the compiled module, call it twice.
+_COMPILE_CHILD = """
+import json, os, time
+c, w = [time.process_time()], [time.perf_counter()]
+def mark():
+    c.append(time.process_time())
+    w.append(time.perf_counter())
+if os.environ.get("SSMR_NUMBA") != "0":
+    import numba
+mark()
+from ssmr_sim import batch
+from ssmr_sim.params import SimParams
+mark()
+sim = SimParams(model="dynamic", cmd_delay=0.02, odom_rate=50.0, odom_noise_position=0.001)
+batch.open_loop(sim, [[0.2, 1.0]] * 50)
+mark()
+batch.open_loop(sim, [[0.2, 1.0]] * 50)
+mark()
+st = getattr(batch.run_driver, "stats", None)
+out = {"cache_hits": sum(st.cache_hits.values()) if st else 0,
+       "cache_misses": sum(st.cache_misses.values()) if st else 0}
+for i, k in enumerate(("import_numba", "import_batch", "first_call", "second_call")):
+    out[k + "_s"] = w[i + 1] - w[i]
+    out[k + "_cpu_s"] = c[i + 1] - c[i]
+print(json.dumps(out))
+"""
+
+
+def _compile_child(env: dict) -> dict:
+    e = dict(os.environ, PYTHONPATH=str(ROOT), **env)
+    r = subprocess.run([sys.executable, "-c", _COMPILE_CHILD], env=e, cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode != 0:
+        raise RuntimeError(r.stderr[-2000:])
+    return json.loads(r.stdout)
+
+
+def compile_costs(warm_runs: int = 3) -> dict:
+    """Start-up of ``run_driver`` in fresh processes: pure Python, numba with an empty cache
+    (cold: it compiles and writes the cache), then with that cache (warm, median)."""
+    res = {"pure_python": _compile_child({"SSMR_NUMBA": "0"})}
+    with tempfile.TemporaryDirectory() as d:
+        env = {"SSMR_NUMBA_CACHE_DIR": d}
+        res["cold"] = _compile_child(env)
+        warm = [_compile_child(env) for _ in range(warm_runs)]
+        res["warm"] = {k: statistics.median(w[k] for w in warm) for k in warm[0]}
+        res["cache_bytes"] = sum(p.stat().st_size for p in Path(d).rglob("*") if p.is_file())
+    for e in res.values():
+        if isinstance(e, dict):
+            for u in ("s", "cpu_s"):
+                e["start_" + u] = sum(e[f"{k}_{u}"] for k in ("import_numba", "import_batch",
+                                                              "first_call"))
+    return res
+
+
+def bench_compiled(sim, cmds, plant_res: dict, duration: float, repeats: int) -> dict:
+    """Section 4 (see the module docstring); ratios against the plain figures of this run."""
+    if not jit.enabled():
+        return {"skipped": jit.describe()}
+    from ssmr_sim import batch
+
+    res: dict = {"path": jit.describe(), "plant": {}, "open_loop": {}}
+    dt = 1.0 / sim.step_rate
+    inputs = np.column_stack([np.asarray(cmds, dtype=float), np.full(len(cmds), dt)])
+    for name, change in PLANT_KINDS.items():
+        p = make_plant(dataclasses.replace(sim, **change))
+        pc, ps = p.consts, p.vec()
+        batch.plant_rows(pc, ps, inputs)  # compiled or loaded from the cache: not timed
+        us = stats(timed(lambda pc=pc, ps=ps: batch.plant_rows(pc, ps, inputs), repeats),
+                   1e6 / len(inputs))
+        plain = plant_res[name]["steps_per_s"]
+        res["plant"][name] = {"us_per_step": us, "steps_per_s": 1e6 / us["cpu_median"],
+                              "plain_steps_per_s": plain,
+                              "speedup": 1e6 / us["cpu_median"] / plain}
+    mc, ms = load_params([str(MINITRACKER)])
+    mini = simulate(mc, ms, 2.0 * duration, None)
+    mini_cmds = np.column_stack([mini.column("cmd_v_x"), mini.column("cmd_omega")])[:-1]
+    few = max(3, repeats // 2)
+    for name, s, c in (("paper_gamma8", sim, np.asarray(cmds[:-1], dtype=float)),
+                       ("minitracker", ms, mini_cmds)):
+        n = len(c)
+        sim_s = n / s.odom_rate
+        cl = c.tolist()
+        plain = stats(timed(lambda s=s, cl=cl: plain_open_loop(s, cl), few))
+        interp = stats(timed(lambda s=s, c=c: batch.open_loop(s, c, compiled=False), few))
+        batch.open_loop(s, c)  # compiled or loaded: not timed
+        fast = stats(timed(lambda s=s, c=c: batch.open_loop(s, c), repeats))
+        setup = stats(timed(lambda s=s, n=n: batch.driver_setup(s, n + 1), repeats))
+        steps = n * max(1, round(s.step_rate / s.odom_rate))
+        res["open_loop"][name] = {
+            "sim_s": sim_s, "periods": n, "plant_steps": steps, "plain_s": plain,
+            "interpreted_s": interp, "compiled_s": fast, "setup_s": setup,
+            "plain_realtime_multiple": sim_s / plain["cpu_median"],
+            "compiled_realtime_multiple": sim_s / fast["cpu_median"],
+            "compiled_ns_per_plant_step": 1e9 * fast["cpu_median"] / steps,
+            "speedup": plain["cpu_median"] / fast["cpu_median"]}
+    res["compile"] = compile_costs()
+    return res
+
+
 def machine() -> dict:
     model = ""
     try:
@@ -361,16 +490,7 @@ def machine() -> dict:
     return {"cpu": model or platform.processor(), "cores": os.cpu_count(),
             "python": platform.python_version(), "implementation": platform.python_implementation(),
             "numpy": np.__version__, "platform": platform.platform(),
-            "build": build(), "loadavg_at_start": list(os.getloadavg())}
-
-
-def build() -> str:
-    """``mypyc`` when the cores were imported from a compiled build, else ``python``."""
-    import ssmr_control.stabilizer
-    import ssmr_sim.plant
-
-    files = (ssmr_sim.plant.__file__, ssmr_control.stabilizer.__file__)
-    return "mypyc" if all(f.endswith(".so") for f in files) else "python"
+            "jit": jit.describe(), "loadavg_at_start": list(os.getloadavg())}
 
 
 def spin(target: str, ctrl, sim, duration: float, seconds: float) -> None:
@@ -413,6 +533,7 @@ def main(argv: list[str] | None = None) -> int:
     cmds = [(float(v), float(w)) for v, w in zip(r.column("cmd_v_x"), r.column("cmd_omega"))]
     res["plant"] = bench_plants(sim, cmds, args.repeats)
     res["closed_loop"] = bench_closed_loop(ctrl, sim, args.duration, max(3, args.repeats // 2))
+    res["compiled"] = bench_compiled(sim, cmds, res["plant"], args.duration, args.repeats)
     res["elapsed_s"] = time.perf_counter() - t0
     res["machine"]["loadavg_at_end"] = list(os.getloadavg())
     targets = {
@@ -437,7 +558,7 @@ def show(res: dict) -> None:
     m = res["machine"]
     print(f"{m['cpu']}, {m['cores']} cores, {m['implementation']} {m['python']}, numpy "
           f"{m['numpy']}, load {m['loadavg_at_start'][0]:.2f} -> {m['loadavg_at_end'][0]:.2f}"
-          f"; cores: {'compiled by mypyc' if m['build'] == 'mypyc' else 'plain Python'}")
+          f"; fast path: {m['jit']}")
     c = res["controller"]
     tr = c["trajectory"]
     print(f"\n1. controller step (compute + advance), paper Gamma = 8 poses, {tr['samples']} samples"
@@ -490,10 +611,45 @@ def show(res: dict) -> None:
         print(f"   {name:26}{e['s']['cpu_median']:8.3f}{e['s']['cpu_min']:8.3f}"
               f"{e['s']['wall_median']:8.3f}{e['realtime_multiple']:13.1f}"
               f"{e['realtime_multiple_wall']:8.1f}{e['us_per_control_period']:11.1f}")
+    show_compiled(res["compiled"])
     print("\ntargets:")
     for k, t in res["targets"].items():
         print(f"   {k:32} {t['value']:9.2f} {t['op']} {t['target']:g}: "
               f"{'met' if t['met'] else 'NOT met'}")
+
+
+def show_compiled(cm: dict) -> None:
+    if "skipped" in cm:
+        print(f"\n4. compiled simulator side: skipped ({cm['skipped']})")
+        return
+    print(f"\n4. simulator side compiled by numba ({cm['path']})")
+    print(f"   plant alone (batch.run_plant), the commands of 2.  {'us/step':>9}{'steps/s':>12}"
+          f"{'plain steps/s':>15}{'speed-up':>10}")
+    for name, e in cm["plant"].items():
+        print(f"   {name:48}{e['us_per_step']['cpu_median']:9.3f}{e['steps_per_s']:12.0f}"
+              f"{e['plain_steps_per_s']:15.0f}{e['speedup']:9.1f}x")
+    print("   driver + plant through a run's commands (CPU s): the classes (plain), run_driver"
+          " interpreted on lists, compiled (incl. setup), setup alone")
+    print(f"   {'':44}{'plain':>9}{'interp.':>9}{'compiled':>10}{'setup':>9}"
+          f"{'x real time':>13}{'(plain)':>9}{'speed-up':>10}")
+    for name, e in cm["open_loop"].items():
+        label = f"{name}, {e['sim_s']:g} s, {e['plant_steps']} steps"
+        print(f"   {label:44}{e['plain_s']['cpu_median']:9.4f}"
+              f"{e['interpreted_s']['cpu_median']:9.4f}{e['compiled_s']['cpu_median']:10.5f}"
+              f"{e['setup_s']['cpu_median']:9.5f}{e['compiled_realtime_multiple']:13.0f}"
+              f"{e['plain_realtime_multiple']:9.1f}{e['speedup']:9.1f}x")
+    c = cm["compile"]
+    print("   start-up in a fresh process, CPU s (wall s): import numba + import ssmr_sim.batch +"
+          " first call")
+    for k in ("pure_python", "cold", "warm"):
+        e = c[k]
+        print(f"   {k:12} " + " + ".join(f"{e[p + '_cpu_s']:.2f} ({e[p + '_s']:.2f})" for p in
+                                          ("import_numba", "import_batch", "first_call"))
+              + f" = {e['start_cpu_s']:.2f} ({e['start_s']:.2f}) s; second call "
+              f"{1e3 * e['second_call_cpu_s']:.1f} ms"
+              + (f"; cache hits {e['cache_hits']:g}, misses {e['cache_misses']:g}"
+                 if k != "pure_python" else ""))
+    print(f"   cache on disk: {c['cache_bytes'] / 1024:.0f} KiB")
 
 
 if __name__ == "__main__":
