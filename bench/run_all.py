@@ -121,6 +121,20 @@ def headlines(name: str, data: dict) -> list[tuple[str, str, str]]:
                              f"{e['s']['cpu_median']:.3f} s CPU, {e['s']['wall_median']:.3f} s"
                              f" wall ({e['realtime_multiple_wall']:.1f}x) for 10 s"
                              + (" (target >= 100x)" if k.endswith("continuous") else "")))
+        cm = data.get("compiled", {})
+        for k, e in cm.get("plant", {}).items():
+            rows.append((f"plant step {k}, numba (steps/s)", f"{e['steps_per_s']:.0f}",
+                         f"{e['speedup']:.1f}x the plain-Python plant"))
+        for k, e in cm.get("open_loop", {}).items():
+            rows.append((f"driver + plant {k}, numba (x real time)",
+                         f"{e['compiled_realtime_multiple']:.0f}",
+                         f"{e['speedup']:.1f}x the classes ({e['plain_realtime_multiple']:.0f}x)"))
+        if "compile" in cm:
+            c = cm["compile"]
+            rows.append(("numba start-up: empty cache / cached (CPU s)",
+                         f"{c['cold']['start_cpu_s']:.2f} / {c['warm']['start_cpu_s']:.2f}",
+                         f"import numba + ssmr_sim.batch + first run_driver; pure Python "
+                         f"{c['pure_python']['start_cpu_s']:.2f}"))
     elif name == "memory":
         for scen in ("baseline", "ours") if "baseline" in data else ():
             for p, e in data[scen]["processes"].items():
