@@ -161,3 +161,25 @@ def test_simulate_runs_at_the_odometry_rate_and_through_the_driver():
     # The first command reaches the robot one period late: it has not moved at t = 10 ms.
     assert r.column("v_x")[1] == 0.0 and r.column("cmd_v_x")[0] != 0.0
     assert r.column("v_x")[2] == r.column("cmd_v_x")[0]
+
+
+def test_many_pending_commands_grow_the_queue_and_keep_their_order():
+    # Three commands per period waiting 0.5 s: three times what an offline run queues.
+    drv, _ = _driver(odom_rate=1000.0, step_rate=1000.0, cmd_delay=0.5)
+    T = drv.odom_period
+    applied = []
+    for k in range(1000):
+        for j in range(3):
+            drv.command((k + j / 3) * T, 3 * k + j + 1, 0.0)
+        drv.advance((k + 1) * T)
+        applied.append(drv.applied[0])
+    # The step starting at k T applies the last command that arrived by then: the first
+    # one sent at (k - 500) T, while the queue keeps the 1500 behind it.
+    assert applied[:500] == [0.0] * 500
+    assert applied[500:] == [3 * (k - 500) + 1 for k in range(500, 1000)]
+    assert len(drv._queue) // 3 >= 1500  # it grew from room for about 500
+
+
+def test_the_driver_drives_our_plants_only():
+    with pytest.raises(TypeError, match="KinematicPlant or a DynamicPlant"):
+        RobotDriver(object(), SimParams())
