@@ -224,5 +224,7 @@ def compile_fast(fn: F) -> F:
     nb.config.CACHE_DIR = str(where)
     try:
         return nb.njit(cache=True)(fn)
+    except RuntimeError:  # numba cannot cache it (no source file: python -c, a notebook)
+        return nb.njit(cache=False)(fn)
     finally:
         nb.config.CACHE_DIR = old

@@ -216,3 +216,18 @@ def test_old_key_directories_are_pruned(tmp_path):
     jit._prune(tmp_path, keep)
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left == sorted(["other", "ssmr-current"] + [f"ssmr-{k:016x}" for k in range(5, 12)])
+
+
+@needs_numba
+def test_a_function_without_a_source_file_compiles_without_a_cache():
+    out = _python("""
+        from ssmr_common import jit
+        from ssmr_sim.plant import _cs
+
+        def f(x):
+            return _cs(x)[0]
+
+        g = jit.compile_fast(f)
+        print(jit.is_compiled(g), g(0.3) == f(0.3))
+    """)
+    assert out.split() == ["True", "True"]
