@@ -42,7 +42,7 @@ KEEP_CACHES = 8  # key directories kept under the cache root
 
 _numba: Any = None  # the numba module once imported and active
 _reason: str | None = None  # why the pure-Python path is active (None: not decided yet)
-_registered: set[str] = set()
+_REGISTERED = "__ssmr_registered__"  # set on a function once numba knows it
 
 
 def jitable(fn: F) -> F:
@@ -55,10 +55,9 @@ def jitable(fn: F) -> F:
 
 
 def _register(fn: Callable[..., Any]) -> None:
-    key = f"{fn.__module__}.{fn.__qualname__}"
-    if key not in _registered:
+    if not getattr(fn, _REGISTERED, False):  # once per function object (a reload makes new ones)
         _numba.extending.register_jitable(fn)
-        _registered.add(key)
+        setattr(fn, _REGISTERED, True)
 
 
 def _activate() -> Any:
