@@ -99,8 +99,10 @@ def test_killed_controller_stops_the_robot(ros_env, tmp_path):
     sim = sim_proc(ros_env, tmp_path)
     cap = Capture({"odom": Odometry, "cmd_vel": Twist})
     try:
-        assert cap.wait_for(lambda: len(cap.msgs["cmd_vel"]) > 20, 30)
-        assert twist_of(cap.msgs["odom"][-1]) != (0.0, 0.0)
+        # Wait for what is asserted: under load the odometry can reach this reader later than
+        # the commands do (an IndexError here before).
+        assert cap.wait_for(lambda: len(cap.msgs["cmd_vel"]) > 20 and cap.msgs["odom"]
+                            and twist_of(cap.msgs["odom"][-1]) != (0.0, 0.0), 30)
         stop(ctrl, signal.SIGKILL)
         t = time.monotonic()
         assert cap.wait_for(lambda: twist_of(cap.msgs["odom"][-1]) == (0.0, 0.0), 3.0)
