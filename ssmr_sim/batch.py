@@ -1,0 +1,188 @@
+"""The simulator side alone, offline and compiled: the driver and plant through given commands.
+
+:func:`run_driver_py` drives the jitable driver and plant functions of :mod:`ssmr_sim.driver`
+exactly as :func:`ssmr_tools.closed_loop.run` drives a :class:`~ssmr_sim.driver.RobotDriver`:
+at each odometry time ``t = k T`` the odometry is measured, command ``k`` is sent at ``t``,
+and the plant advances to ``(k + 1) T``; with every driver condition off (``trivial``) the
+plant is stepped directly, ``substeps`` times per period. It is written once, in the subset
+numba compiles; :data:`run_driver` is that function compiled (:func:`ssmr_common.jit.
+compile_fast`, cached), or the same function when numba is off (``SSMR_NUMBA=0`` or not
+installed). Both give the rows of a :class:`RobotDriver` run bit for bit (tested).
+
+Use::
+
+    s = driver_setup(sim, len(commands) + 1)        # consts, initial states, buffers, noise
+    rows = np.empty((len(commands) + 1, len(COLUMNS)))
+    run_driver(*s, commands, rows)                  # commands: (n, 2) float64
+    # or all at once: rows = open_loop(sim, commands)
+
+A setup serves one run (the buffers are used in place). Interpreted, the same function runs
+on Python lists (``driver_setup(..., lists=True)``): numpy's scalars would make the
+interpreter five times slower.
+
+The same pieces make a full closed loop: see :func:`run_driver_py` for the calls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ssmr_common import jit
+
+from .driver import (
+    HIST_STRIDE,
+    NOISE_DRAWS,
+    ODOM_OK,
+    QUEUE_STRIDE,
+    DriverConsts,
+    DriverVec,
+    Odometry,
+    draw_noise,
+    driver_advance,
+    driver_command,
+    driver_consts,
+    driver_odometry,
+    driver_start,
+    hist_capacity,
+    odometry_status,
+    plant_step,
+    queue_capacity,
+)
+from .params import SimParams
+from .plant import PlantConsts, PlantVec, make_plant
+
+#: The columns of :func:`run_driver`'s rows: time, ground truth, the odometry message, the
+#: command applied over the last step and the plant's step twist.
+COLUMNS = ("t", "X", "Y", "theta", "v_x", "v_y", "omega", "stamp", "odom_X", "odom_Y",
+           "odom_theta", "odom_v_x", "odom_v_y", "odom_omega", "applied_v", "applied_w",
+           "twist_v", "twist_w")
+
+
+class DriverSetup(NamedTuple):
+    """Everything the driver functions take, for one run (:func:`driver_setup`)."""
+
+    dc: DriverConsts
+    pc: PlantConsts
+    ds: DriverVec  # at time 0, the start pose recorded
+    ps: PlantVec  # at rest at initial_pose
+    queue: Any  # float64 array (lists: a list), QUEUE_STRIDE per command on its way
+    hist: Any  # HIST_STRIDE per odometry sample kept
+    noise: Any  # NOISE_DRAWS per odometry message (empty when not noisy)
+
+
+def driver_setup(sim: SimParams, messages: int, odom_rate: float | None = None, *,
+                 lists: bool = False) -> DriverSetup:
+    """Constants, initial states, buffers and the noise draws of ``messages`` odometry
+    messages for a run of ``sim`` (``odom_rate`` overrides its rate, as in ``simulate``);
+    the buffers as numpy arrays (for compiled code) or, ``lists``, Python lists."""
+    if odom_rate is not None:
+        sim = replace(sim, odom_rate=float(odom_rate))
+    dc = driver_consts(sim)
+    plant = make_plant(sim)
+    ps = PlantVec(*(float(x) for x in plant.vec()))  # one signature for numba: all floats
+    queue = [0.0] * (QUEUE_STRIDE * queue_capacity(dc))
+    hist = [0.0] * (HIST_STRIDE * hist_capacity(dc))
+    ds = driver_start(dc, ps, hist)
+    noise = draw_noise(sim.seed, messages) if dc.noisy else []
+    if not lists:
+        queue, hist, noise = (np.array(x, dtype=np.float64) for x in (queue, hist, noise))
+    return DriverSetup(dc, plant.consts, ds, ps, queue, hist, noise)
+
+
+def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec,
+                  queue: Any, hist: Any, noise: Any, commands: Any, rows: Any) -> Any:
+    """``len(commands)`` odometry periods, command ``k`` sent at ``k T``: ``n + 1`` rows.
+
+    ``commands``: ``(n, 2)`` (v_x, omega); ``rows``: ``(n + 1, len(COLUMNS))``, filled and
+    returned; numpy arrays (compiled) or lists of lists. ``queue``, ``hist`` change in place.
+    """
+    n = len(commands)
+    T = dc.odom_period
+    av = 0.0
+    aw = 0.0
+    for k in range(n + 1):
+        t = k * T
+        if dc.trivial:  # the odometry is the ground truth now, as closed_loop.run takes it
+            m = Odometry((k * dc.substeps) * dc.dt, ps.X, ps.Y, ps.theta, ps.v_x, ps.v_y,
+                         ps.omega)
+        else:
+            if odometry_status(dc, ds, hist, t) != ODOM_OK:
+                raise ValueError("odometry outside the plant's history")
+            m = driver_odometry(dc, ds, hist, t, noise, NOISE_DRAWS * k)
+            av, aw = ds.applied_v, ds.applied_w
+        r = rows[k]
+        r[0] = t
+        r[1] = ps.X
+        r[2] = ps.Y
+        r[3] = ps.theta
+        r[4] = ps.v_x
+        r[5] = ps.v_y
+        r[6] = ps.omega
+        for c in range(7):
+            r[7 + c] = m[c]
+        r[14] = av
+        r[15] = aw
+        r[16] = ps.twist_v
+        r[17] = ps.twist_w
+        if k == n:
+            break
+        v = commands[k][0]
+        w = commands[k][1]
+        if dc.trivial:
+            for _ in range(dc.substeps):
+                ps = plant_step(pc, ps, v, w, dc.dt)
+            av, aw = v, w
+        else:
+            ds = driver_command(dc, ds, queue, t, v, w)
+            ds, ps = driver_advance(dc, pc, ds, ps, queue, hist, (k + 1) * T)
+    return rows
+
+
+#: :func:`run_driver_py`, compiled by numba when it is on (see :mod:`ssmr_common.jit`).
+run_driver = jit.compile_fast(run_driver_py)
+
+
+def run_plant_py(pc: PlantConsts, ps: PlantVec, inputs: Any, out: Any) -> Any:
+    """The plant alone: one :func:`~ssmr_sim.driver.plant_step` per row ``(v_x, omega, dt)``
+    of ``inputs``; row ``k`` of ``out`` (filled and returned) the
+    :class:`~ssmr_sim.plant.PlantVec` after step ``k``. Arrays or lists, as run_driver."""
+    for k in range(len(inputs)):
+        row = inputs[k]
+        ps = plant_step(pc, ps, row[0], row[1], row[2])
+        o = out[k]
+        for c in range(len(ps)):
+            o[c] = ps[c]
+    return out
+
+
+#: :func:`run_plant_py`, compiled when numba is on.
+run_plant = jit.compile_fast(run_plant_py)
+
+
+def open_loop(sim: SimParams, commands: Any, odom_rate: float | None = None, *,
+              compiled: bool = True) -> np.ndarray:
+    """:func:`run_driver` of ``sim`` through ``commands``, as an ``(n + 1, 18)`` array.
+
+    Compiled when numba is on and ``compiled``; else the plain function, on lists.
+    """
+    cmd = np.ascontiguousarray(commands, dtype=np.float64).reshape(-1, 2)
+    n = len(cmd)
+    if compiled and jit.is_compiled(run_driver):
+        rows = np.empty((n + 1, len(COLUMNS)))
+        return run_driver(*driver_setup(sim, n + 1, odom_rate), cmd, rows)
+    rows = [[0.0] * len(COLUMNS) for _ in range(n + 1)]
+    run_driver_py(*driver_setup(sim, n + 1, odom_rate, lists=True), cmd.tolist(), rows)
+    return np.array(rows, dtype=np.float64)
+
+
+def plant_rows(pc: PlantConsts, ps: PlantVec, inputs: Any, *, compiled: bool = True
+               ) -> np.ndarray:
+    """:func:`run_plant` over ``inputs`` ``(n, 3)``, as an ``(n, 14)`` array (see open_loop)."""
+    inp = np.ascontiguousarray(inputs, dtype=np.float64).reshape(-1, 3)
+    ps = PlantVec(*(float(x) for x in ps))
+    if compiled and jit.is_compiled(run_plant):
+        return run_plant(pc, ps, inp, np.empty((len(inp), len(ps))))
+    return np.array(run_plant_py(pc, ps, inp.tolist(), [[0.0] * len(ps) for _ in inp]))
