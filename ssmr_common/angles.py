@@ -2,9 +2,12 @@
 
 import math
 
+from .jit import jitable
+
 _TWO_PI = 2.0 * math.pi
 
 
+@jitable
 def wrap(angle: float) -> float:
     """Angle in [-pi, pi)."""
     return (angle + math.pi) % _TWO_PI - math.pi

@@ -21,7 +21,8 @@ CONTROLLER_SPEC = Spec([
     Param("k2", 5.0, "k2 of (33) (1/s)", **_POS),
     Param("epsilon", [0.05, 0.05, 0.05], "[eps1, eps2, eps3]: limits of psi_i (44) and eps3 of (33)",
           length=3, **_POS),
-    Param("psi0", [math.pi / 2, 2.0], "[psi10, psi20]: initial excess of psi_i (44); with psi0_from_error: [heading swing of a sweep (rad), largest psi2 of a sweep (m)]",
+    Param("psi0", [math.pi / 2, 2.0], "[psi10, psi20]: initial excess of psi_i (44); with"
+          " psi0_from_error: [heading swing of a sweep (rad), largest psi2 of a sweep (m)]",
           length=2, **_POS),
     Param("alpha", [2.0, 2.0], "[alpha1, alpha2]: decay rates of psi_i (44) (1/s)",
           length=2, **_POS),

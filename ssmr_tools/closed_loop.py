@@ -1,31 +1,71 @@
 """The inner loop of the offline closed loop: controller sample, record, plant periods.
 
-Plain typed Python with no numpy, so that it compiles with the cores when the package is
-built with mypyc (``SSMR_MYPYC=1``, see setup.py); :func:`ssmr_tools.experiment.simulate`
-wraps it.
+Two forms, tested to give the same rows bit for bit:
+
+* :func:`run`: any controller object with the stabilizer's interface (``compute``,
+  ``advance``; a :class:`~ssmr_control.stabilizer.Stabilizer` or a peer of
+  :mod:`ssmr_tools.peers`) and a :class:`~ssmr_sim.driver.RobotDriver`, in Python;
+* :func:`run_law`: the stabilizer's and the simulator's jitable functions
+  (:mod:`ssmr_control.law`, :mod:`ssmr_sim.driver`) in one loop written in numba's subset,
+  compiled by :func:`ssmr_common.jit.compile_fast` (cached) when numba is there. The same
+  functions run in the nodes: nothing of the law or the plant is written twice.
+
+:func:`ssmr_tools.experiment.simulate` takes the compiled loop for the stabilizer when numba
+is active, else :func:`run`.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
+import numpy as np
+
+from ssmr_common import jit
+from ssmr_control.law import (
+    IDLE,
+    Command,
+    LawConsts,
+    LawState,
+    law_advance,
+    law_compute,
+    law_consts,
+    law_reset,
+)
+from ssmr_control.params import ControllerParams
 from ssmr_control.stabilizer import Stabilizer
-from ssmr_sim.driver import RobotDriver
+from ssmr_sim.batch import driver_setup
+from ssmr_sim.driver import (
+    NOISE_DRAWS,
+    DriverConsts,
+    DriverVec,
+    RobotDriver,
+    driver_advance,
+    driver_command,
+    driver_odometry,
+    driver_push,
+    plant_step,
+)
+from ssmr_sim.params import SimParams
+from ssmr_sim.plant import PlantConsts, PlantVec
 
-Row = tuple[float, float, float, float, float, float, float, float, float, float, float,
-            float, float, float, float, float, float, float, float, float]
-
-
+#: The columns of a row (ground truth at the odometry time, then the sample's output).
+COLUMNS = (
+    "t", "X", "Y", "theta", "v_x", "v_y", "omega", "cmd_v_x", "cmd_omega", "kappa", "s",
+    "z1", "z2", "z3", "psi1", "psi2", "xi1", "xi2", "u_omega", "tau_s",
+)
+Row = tuple[float, ...]
 Push = tuple[float, float, float]  # (t, dx, dy): at time t the robot is moved by (dx, dy)
 # in its body frame (a shove, a kidnap), between two odometry messages
+_EPS = 1e-9
 
 
-def run(stab: Stabilizer, drv: RobotDriver, n: int,
-        pushes: tuple[Push, ...] = ()) -> list[Row]:
+def run(stab: Any, drv: RobotDriver, n: int, pushes: tuple[Push, ...] = ()) -> list[Row]:
     """``n`` odometry periods of ``drv``, the controller sampled at each; ``n + 1`` rows.
 
     A row is the ground truth at the odometry time and the sample's output, in the order of
-    :data:`ssmr_tools.experiment.COLUMNS`. With no driver condition on (``drv.trivial``),
-    the driver is the plain zero-order hold and the plant is stepped directly: the same
-    arithmetic, a third of the time per period.
+    :data:`COLUMNS`. With no driver condition on (``drv.trivial``), the driver is the plain
+    zero-order hold and the plant is stepped directly: the same arithmetic, a third of the
+    time per period.
     """
     T = drv.odom_period
     rows: list[Row] = []
@@ -36,7 +76,7 @@ def run(stab: Stabilizer, drv: RobotDriver, n: int,
     pending = sorted(pushes)
     for k in range(n + 1):
         t = k * T
-        while pending and pending[0][0] <= t + 1e-9:
+        while pending and pending[0][0] <= t + _EPS:
             _, dx, dy = pending.pop(0)
             drv.push(dx, dy)
         st = drv.state
@@ -60,3 +100,80 @@ def run(stab: Stabilizer, drv: RobotDriver, n: int,
             drv.command(t, out.v_x, out.omega)
             drv.advance((k + 1) * T)
     return rows
+
+
+def run_law_py(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: PlantConsts,
+               ds: DriverVec, ps: PlantVec, queue: Any, hist: Any, noise: Any, n: int,
+               pushes: Any, rows: Any) -> Any:
+    """:func:`run` for the stabilizer, on its functions: fills ``rows`` (``n + 1`` by
+    ``len(COLUMNS)``) and returns it. ``pushes``: ``(m, 3)`` rows ``(t, dx, dy)``, by time."""
+    T = dc.odom_period
+    j = 0
+    for k in range(n + 1):
+        t = k * T
+        while j < len(pushes) and pushes[j, 0] <= t + _EPS:
+            ds, ps = driver_push(dc, ds, ps, hist, pushes[j, 1], pushes[j, 2])
+            j += 1
+        if dc.trivial:
+            ls, cmd = law_compute(lc, ls, cmd, ps.X, ps.Y, ps.theta, T)
+        else:
+            m = driver_odometry(dc, ds, hist, t, noise, NOISE_DRAWS * k)
+            ls, cmd = law_compute(lc, ls, cmd, m.X, m.Y, m.theta, T)
+        r = rows[k]
+        r[0] = t
+        r[1] = ps.X
+        r[2] = ps.Y
+        r[3] = ps.theta
+        r[4] = ps.v_x
+        r[5] = ps.v_y
+        r[6] = ps.omega
+        r[7] = cmd.v_x
+        r[8] = cmd.omega
+        r[9] = cmd.kappa
+        r[10] = cmd.s
+        r[11] = cmd.z1
+        r[12] = cmd.z2
+        r[13] = cmd.z3
+        r[14] = cmd.psi1
+        r[15] = cmd.psi2
+        r[16] = cmd.xi1
+        r[17] = cmd.xi2
+        r[18] = cmd.u_omega
+        r[19] = cmd.tau_s
+        if k == n:
+            break
+        ls = law_advance(ls, T)
+        if dc.trivial:
+            for _ in range(dc.substeps):
+                ps = plant_step(pc, ps, cmd.v_x, cmd.omega, dc.dt)
+        else:
+            ds = driver_command(dc, ds, queue, t, cmd.v_x, cmd.omega)
+            ds, ps = driver_advance(dc, pc, ds, ps, queue, hist, (k + 1) * T)
+    return rows
+
+
+_compiled: dict[str, Any] = {}
+
+
+def run_law(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | None = None,
+            pushes: tuple[Push, ...] = ()) -> np.ndarray:
+    """``n`` odometry periods of the stabilizer on the simulated robot, through the
+    compiled loop (interpreted when numba is off): the rows of :func:`run`, as an array."""
+    fn = _compiled.get("run_law")
+    if fn is None:
+        fn = _compiled["run_law"] = jit.compile_fast(run_law_py)
+    s = driver_setup(sim, n + 1, odom_rate=odom_rate)
+    lc = law_consts(ctrl)
+    push = np.array(sorted(pushes), dtype=np.float64).reshape(-1, 3)
+    rows = np.empty((n + 1, len(COLUMNS)), dtype=np.float64)
+    return fn(lc, law_reset(lc), IDLE, *s, n, push, rows)
+
+
+def run_objects(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | None = None,
+                pushes: tuple[Push, ...] = (), controller: Any = None) -> np.ndarray:
+    """The same through the objects (:func:`run`): any controller, no compilation."""
+    from ssmr_sim.plant import make_plant
+
+    drv = RobotDriver(make_plant(sim), sim, odom_rate=odom_rate)
+    stab = controller if controller is not None else Stabilizer(ctrl)
+    return np.array(run(stab, drv, n, pushes))

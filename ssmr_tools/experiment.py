@@ -17,21 +17,16 @@ from typing import Any
 
 import numpy as np
 
+from ssmr_common import jit
 from ssmr_common.params import ParameterError
 from ssmr_control.params import ControllerParams
-from ssmr_control.stabilizer import Stabilizer
-from ssmr_sim.driver import RobotDriver
 from ssmr_sim.params import SimParams
-from ssmr_sim.plant import make_plant
 
 from . import closed_loop
 from .metrics import RunData, compute_metrics
 from .runparams import BaseParams, parse_assignment
 
-COLUMNS = (
-    "t", "X", "Y", "theta", "v_x", "v_y", "omega", "cmd_v_x", "cmd_omega", "kappa", "s",
-    "z1", "z2", "z3", "psi1", "psi2", "xi1", "xi2", "u_omega", "tau_s",
-)
+COLUMNS = closed_loop.COLUMNS
 
 
 @dataclass
@@ -66,12 +61,18 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
     ``controller``: another controller with the stabilizer's interface (``compute``,
     ``advance``; :mod:`ssmr_tools.peers`) in its place; ``ctrl`` still sets the metrics.
     ``pushes``: ``(t, dx, dy)`` shoves of the robot in its body frame (m) at time t (s).
+
+    The stabilizer runs in the compiled loop (:func:`ssmr_tools.closed_loop.run_law`) when
+    numba is active (:mod:`ssmr_common.jit`), else, like any other controller, through the
+    objects: the same rows to the bit.
     """
     rate = float(control_rate) if control_rate is not None else sim.odom_rate
-    drv = RobotDriver(make_plant(sim), sim, odom_rate=rate)
-    stab = controller if controller is not None else Stabilizer(ctrl)
-    rows = closed_loop.run(stab, drv, int(round(duration * rate)), pushes)
-    res = Result(np.array(rows), {}, ctrl, sim)
+    n = int(round(duration * rate))
+    if controller is None and jit.enabled():
+        data = closed_loop.run_law(ctrl, sim, n, rate, pushes)
+    else:
+        data = closed_loop.run_objects(ctrl, sim, n, rate, pushes, controller)
+    res = Result(data, {}, ctrl, sim)
     res.metrics = compute_metrics(
         res.run_data(), ctrl.goal, epsilon=ctrl.epsilon, k2=ctrl.k2, gamma=ctrl.gamma,
         a=sim.a, b=sim.b, control_rate=rate,
