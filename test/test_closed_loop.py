@@ -1,0 +1,156 @@
+"""The compiled closed loop and the stabilizer's extensions (no ROS).
+
+* ``closed_loop.run_law`` (the law's and the simulator's functions in one loop, compiled by
+  numba when present) gives the rows of the object loop ``closed_loop.run`` bit for bit,
+  for the paper's law, the sampled law with every extension, every driver condition and a
+  push;
+* the paper's configs switch every extension off;
+* with ``config/minitracker.yaml`` the stabilizer turns, approaches, takes the goal's heading,
+  then holds: within 1 cm and 0.01 rad, commanding exactly zero; pushed 0.2 m sideways it
+  restarts and is back within 5 s.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from ssmr_common import jit
+from ssmr_control.law import (
+    ALIGNING,
+    APPROACHING,
+    HOLDING,
+    IDLE,
+    TRACKING,
+    law_compute,
+    law_consts,
+    law_reset,
+)
+from ssmr_control.stabilizer import Stabilizer
+from ssmr_tools import closed_loop
+from ssmr_tools.experiment import load_params
+
+from conftest import ROOT
+
+CFG = ROOT / "config"
+MINI = str(CFG / "minitracker.yaml")
+
+
+def _both(ctrl, sim, n, rate=None, pushes=()):
+    a = closed_loop.run_law(ctrl, sim, n, rate, pushes)
+    b = closed_loop.run_objects(ctrl, sim, n, rate, pushes)
+    return a, b
+
+
+CASES = {
+    "paper gamma 8, 2 kHz": (["paper_gamma8.yaml"], {}, 1.0, 2000.0, ()),
+    "paper gamma 40, 2 kHz": (["paper_gamma40.yaml"], {}, 0.5, 2000.0, ()),
+    "paper gamma 8, 50 Hz sampled": (["paper_gamma8.yaml"],
+                                     {"ssmr_controller.discretization": "sampled"}, 3.0, 50.0,
+                                     ()),
+    "minitracker S1": (["minitracker.yaml"], {}, 8.0, None, ()),
+    "minitracker, push": (["minitracker.yaml"], {"ssmr_sim.initial_pose": [0.0, 0.0, 0.0]},
+                          4.0, None, ((1.0, 0.0, 0.2),)),
+    "encoders, odometry delay, acceleration limits": (
+        ["minitracker.yaml"], {"ssmr_sim.odometry_source": "encoders",
+                               "ssmr_sim.odom_delay": 0.03,
+                               "ssmr_sim.linear_max_acceleration": 1.0,
+                               "ssmr_sim.angular_max_acceleration": 20.0}, 4.0, None, ()),
+    "kinematic Moreau, 100 Hz, continuous law with a dead band": (
+        ["paper_gamma8.yaml"], {"ssmr_sim.coulomb_step": "moreau",
+                                "ssmr_controller.z3_deadband": 0.01}, 1.0, 100.0, ()),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_compiled_loop_equals_the_object_loop_bit_for_bit(name):
+    files, overrides, duration, rate, pushes = CASES[name]
+    ctrl, sim = load_params([str(CFG / f) for f in files], overrides)
+    n = int(round(duration * (rate or sim.odom_rate)))
+    a, b = _both(ctrl, sim, n, rate, pushes)
+    assert a.shape == b.shape == (n + 1, len(closed_loop.COLUMNS))
+    # As integers: -0.0 and 0.0 differ, NaN equals itself.
+    assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+def test_the_fast_loop_is_compiled_when_numba_is_there():
+    if not jit.enabled():
+        pytest.skip(f"the compiled path is off: {jit.describe()}")
+    ctrl, sim = load_params([MINI])
+    closed_loop.run_law(ctrl, sim, 10)
+    assert jit.is_compiled(closed_loop._compiled["run_law"])
+
+
+@pytest.mark.parametrize("name", ["paper_gamma8.yaml", "paper_gamma40.yaml"])
+def test_the_paper_configs_switch_every_extension_off(name):
+    ctrl, _ = load_params([str(CFG / name)])
+    assert not ctrl.psi0_from_error and not ctrl.holds
+    assert ctrl.z3_deadband == 0.0 and ctrl.initial_rotation_tolerance == 0.0
+    c = law_consts(ctrl)
+    s = law_reset(c)
+    assert not s.fresh and (s.xi1, s.xi2) == ctrl.xi0 and (s.g10, s.g20) == ctrl.psi0
+
+
+def test_the_fitted_oscillator_starts_on_the_pose():
+    ctrl, _ = load_params([MINI], {"ssmr_controller.initial_rotation_tolerance": 0.0})
+    c = law_consts(ctrl)
+    _, cmd = law_compute(c, law_reset(c), IDLE, 0.4, -0.2, 0.3, 0.02)
+    assert abs(cmd.z1) < 1e-12 and abs(cmd.z2) < 1e-12  # z*(0) = 0: no start transient
+    assert math.hypot(cmd.xi1, cmd.xi2) == pytest.approx(1.0, abs=1e-12)
+
+
+def _modes(ctrl, sim, duration, pushes=()):
+    stab = Stabilizer(ctrl)
+    from ssmr_sim.driver import RobotDriver
+    from ssmr_sim.plant import make_plant
+
+    drv = RobotDriver(make_plant(sim), sim)
+    modes = []
+    compute = stab.compute
+
+    def spy(*args):
+        out = compute(*args)
+        modes.append(out.mode)
+        return out
+
+    stab.compute = spy
+    rows = np.array(closed_loop.run(stab, drv, int(round(duration * sim.odom_rate)), pushes))
+    return rows, np.array(modes)
+
+
+def _errors(rows, goal):
+    c = closed_loop.COLUMNS
+    pos = np.hypot(rows[:, c.index("X")] - goal[0], rows[:, c.index("Y")] - goal[1])
+    yaw = np.abs(np.remainder(rows[:, c.index("theta")] - goal[2] + np.pi, 2 * np.pi) - np.pi)
+    return pos, yaw
+
+
+def test_minitracker_turns_approaches_turns_and_holds_at_rest():
+    ctrl, sim = load_params([MINI])
+    rows, modes = _modes(ctrl, sim, 12.0)
+    # The legs in order: the first occurrence of each mode.
+    first = [int(np.argmax(modes == m)) for m in (ALIGNING, APPROACHING, TRACKING, HOLDING)]
+    assert all(np.any(modes == m) for m in (ALIGNING, APPROACHING, TRACKING, HOLDING))
+    assert first == sorted(first)
+    held = modes == HOLDING
+    assert held[-1]
+    c = closed_loop.COLUMNS
+    assert np.all(rows[held, c.index("cmd_v_x")] == 0.0)
+    assert np.all(rows[held, c.index("cmd_omega")] == 0.0)
+    pos, yaw = _errors(rows, ctrl.goal)
+    assert pos[-1] <= 0.01 and yaw[-1] <= 0.01
+
+
+def test_pushed_out_of_the_hold_it_comes_back_within_5_s():
+    ctrl, sim = load_params([MINI], {"ssmr_sim.initial_pose": [0.3, 0.0, 0.0]})
+    rows, modes = _modes(ctrl, sim, 16.0, pushes=((8.0, 0.0, 0.2),))
+    t = rows[:, 0]
+    assert modes[t < 8.0][-1] == HOLDING  # at rest before the push
+    after = t >= 8.0
+    assert np.any(modes[after] != HOLDING)  # it re-engaged
+    pos, yaw = _errors(rows, ctrl.goal)
+    assert pos[np.searchsorted(t, 8.0 + 1e-9)] > 0.15  # the push moved it
+    back = (pos <= 0.01) & (yaw <= 0.01)
+    out = np.nonzero(~back & after)[0]
+    assert out.size and t[out[-1]] <= 13.0  # within the tolerances 5 s after the push
+    assert modes[-1] == HOLDING
