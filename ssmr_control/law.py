@@ -66,7 +66,7 @@ APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
 MODE_NAMES = ("tracking", "holding", "aligning", "approaching")
 
 SCALING_CODES = {"paper": 0, "sqrt": 1, "none": 2}
-_SPENT = math.log(100.0)  # alpha tau past which the schedule (44) is within 1 % of eps
+_SPENT = math.log(10.0)  # alpha tau past which the schedule (44) is within 10 % of its start
 _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
 
