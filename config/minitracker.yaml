@@ -1,8 +1,9 @@
 # The real MiniTracker 4WD (m = 1 kg, a = b = 0.039 m): a small robot, well under 1 m/s, behind a
 # real motor driver (docs/robot_model.md gives the reasons for each value). Start (0, 1, 0), goal
 # at the origin as in Section IV; a run settles in about 12 s at these speeds.
-# Used unchanged by `ros2 run ... --ros-args --params-file` and by `ssmr_experiment --params`.
-ssmr_controller:
+# Used unchanged by `ros2 run/launch ... --params-file` (keys /**/NODE: any namespace) and by
+# `ssmr_experiment --params`.
+/**/ssmr_controller:
   ros__parameters:
     goal: [0.0, 0.0, 0.0]        # [X, Y, theta] in odom (m, m, rad)
     gamma: 8.0                   # Gamma (18) <= g mean(mu) = 8.83 (16); not binding below v_max omega_max
@@ -19,7 +20,7 @@ ssmr_controller:
     discretization: sampled      # the sampled-data law, for 50-100 Hz odometry
     z3_bandwidth: 10.0           # 1/s, = 2 k2: odometry noise and the command delay no longer
                                  # drive the oscillator (see README, "At real-robot rates")
-ssmr_sim:
+/**/ssmr_sim:
   ros__parameters:
     initial_pose: [0.0, 1.0, 0.0]
     a: 0.039

@@ -1,7 +1,8 @@
 # Section IV of Kozlowski & Pazderski, case B: Gamma = 8 satisfies (16) (Gamma <= g mean(mu) = 8.83),
 # so the ICR stays between the axles. Start (0, 1, 0), goal at the origin, 10 s.
-# Used unchanged by `ros2 run ... --ros-args --params-file` and by `ssmr_experiment --params`.
-ssmr_controller:
+# Used unchanged by `ros2 run/launch ... --params-file` (keys /**/NODE: any namespace) and by
+# `ssmr_experiment --params`.
+/**/ssmr_controller:
   ros__parameters:
     goal: [0.0, 0.0, 0.0]        # [X, Y, theta] in odom (m, m, rad)
     gamma: 8.0                   # Gamma (18), bound on |v_x omega| (m/s^2)
@@ -16,7 +17,7 @@ ssmr_controller:
     v_max: 0.0                   # 0 = no limit (the paper limits only |v_x omega|)
     omega_max: 0.0
     discretization: continuous   # the paper's law; needs a control rate of about 2 kHz
-ssmr_sim:
+/**/ssmr_sim:
   ros__parameters:
     initial_pose: [0.0, 1.0, 0.0]
     a: 0.039

@@ -8,6 +8,7 @@ No ROS import here.
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
@@ -120,6 +121,17 @@ class Spec:
     def __getitem__(self, name: str) -> Param:
         return self.params[name]
 
+    def closest(self, name: str) -> str | None:
+        """The known name nearest to a misspelt ``name`` (difflib's ratio >= 0.6), or None."""
+        match = difflib.get_close_matches(name, list(self.params), n=1)
+        return match[0] if match else None
+
+    def unknown_text(self, name: str) -> str:
+        near = self.closest(name)
+        if near:
+            return f"unknown parameter, did you mean '{near}'?"
+        return "unknown parameter (known: " + ", ".join(self.params) + ")"
+
     def defaults(self) -> dict[str, Any]:
         return {p.name: p.check(p.default) for p in self}
 
@@ -129,8 +141,7 @@ class Spec:
         for name, value in values.items():
             if name not in self.params:
                 if strict:
-                    known = ", ".join(self.params)
-                    raise ParameterError(name, f"unknown parameter (known: {known})")
+                    raise ParameterError(name, self.unknown_text(name))
                 continue
             out[name] = self.params[name].check(value)
         return out

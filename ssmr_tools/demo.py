@@ -75,13 +75,10 @@ def _wait_graph(cond, timeout: float) -> bool:
 def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 10.0,
              real_time_factor: float = 1.0, record: bool = True, extra: list[str] = ()) -> dict:
     """Run the nodes, record, and return the report of the bag (see module docstring)."""
-    from ssmr_common.yaml_params import load_node_params
-    from ssmr_control.params import ControllerParams
-    from ssmr_sim.params import SimParams
+    from .experiment import load_params
 
     # Refuse a bad file before starting anything (the nodes would refuse it too).
-    ControllerParams.from_dict(load_node_params([params], "ssmr_controller"), strict=False)
-    SimParams.from_dict(load_node_params([params], "ssmr_sim"), strict=False)
+    _, sim_params = load_params([str(params)])
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "bag"
     if bag.exists():

@@ -20,10 +20,10 @@ import yaml
 
 from ssmr_common.params import ParameterError
 from ssmr_common.yaml_params import load_node_params
-from ssmr_control.params import ControllerParams
+from ssmr_control.params import CONTROLLER_SPEC, ControllerParams
 from ssmr_control.stabilizer import Stabilizer
 from ssmr_sim.driver import RobotDriver
-from ssmr_sim.params import SimParams
+from ssmr_sim.params import SIM_SPEC, SimParams
 from ssmr_sim.plant import make_plant
 
 from . import closed_loop
@@ -77,8 +77,10 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
 
 def load_params(paths: list[str], overrides: dict[str, Any] | None = None):
     """(ControllerParams, SimParams) from ROS parameter files, plus ``node.param`` overrides."""
-    ctrl = load_node_params(paths, "ssmr_controller")
-    sim = load_node_params(paths, "ssmr_sim")
+    # What the nodes would read: ``/**/ssmr_controller``, ``ssmr_controller`` and ``/**``
+    # sections; a name in a ``/**`` section that is not ours belongs to the other node.
+    ctrl = load_node_params(paths, "ssmr_controller", known=CONTROLLER_SPEC.params)
+    sim = load_node_params(paths, "ssmr_sim", known=SIM_SPEC.params)
     for key, value in (overrides or {}).items():
         node, _, name = key.rpartition(".")
         if node in ("", "ssmr_controller"):
