@@ -126,11 +126,15 @@ class Spec:
         match = difflib.get_close_matches(name, list(self.params), n=1)
         return match[0] if match else None
 
-    def unknown_text(self, name: str) -> str:
+    def hint(self, name: str) -> str:
+        """"did you mean 'gamma'?" for a misspelt ``name``, else the known names."""
         near = self.closest(name)
         if near:
-            return f"unknown parameter, did you mean '{near}'?"
-        return "unknown parameter (known: " + ", ".join(self.params) + ")"
+            return f"did you mean '{near}'?"
+        return "known: " + ", ".join(self.params)
+
+    def unknown_text(self, name: str) -> str:
+        return "unknown parameter, " + self.hint(name)
 
     def defaults(self) -> dict[str, Any]:
         return {p.name: p.check(p.default) for p in self}

@@ -10,7 +10,11 @@ raises ``KeyboardInterrupt`` at once, for a user who does not want to wait.
 
 from __future__ import annotations
 
+import os
+import re
 import signal
+import sys
+import tempfile
 from types import FrameType
 
 POLL = 0.1  # s: the longest a loop waits in the executor before it looks at the flag
@@ -36,11 +40,56 @@ class StopRequest:
         return self.signal is not None
 
 
-def init_ros(args: list[str] | None) -> StopRequest:
-    """``rclpy.init`` without rclpy's signal handlers, ours installed instead."""
+def _rcl_text(exc: BaseException) -> str:
+    """rcl's message without its source locations (", at /project/src/parse.c:435")."""
+    return re.sub(r",? at /\S+\.c:\d+", "", str(exc)).strip()
+
+
+def init_ros(args: list[str] | None, prog: str | None = None, summary: str = "",
+             spec=None) -> StopRequest:
+    """``rclpy.init`` without rclpy's signal handlers, ours installed instead.
+
+    With ``prog`` and ``spec``, the command line is checked first (``node_cli``): ``--help``
+    exits 0, a bad argument or a missing ``--params-file`` exits 2 with one line, and so
+    does a file or ``-p`` rcl cannot parse (instead of rclpy's traceback).
+    """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    if prog is not None and spec is not None:
+        from .node_cli import UsageError, check_argv, fail
+
+        try:
+            check_argv(prog, list(sys.argv if args is None else args), summary, spec)
+        except UsageError as exc:
+            fail(prog, str(exc))
     stop = StopRequest().install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    return stop
+    if prog is None:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        return stop
+    # rcl logs "Failed to parse global arguments" on stderr before it raises: held back,
+    # so that a bad argument gives our one line; passed on when rclpy starts.
+    with tempfile.TemporaryFile() as held:
+        saved = os.dup(2)
+        sys.stderr.flush()
+        os.dup2(held.fileno(), 2)
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+            error = None
+        except Exception as exc:  # noqa: BLE001 - RCLError, UnknownROSArgsError: bad --ros-args
+            error = exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        if error is None:
+            held.seek(0)
+            sys.stderr.buffer.write(held.read())
+            sys.stderr.flush()
+            return stop
+    from .node_cli import fail
+
+    if type(error).__name__ == "UnknownROSArgsError":
+        bad = str(error).strip("[]").replace("'", "").replace(",", "")  # "['--bogus']"
+        fail(prog, f"unknown ROS arguments: {bad} (see --help)")
+    fail(prog, f"cannot start ROS: {_rcl_text(error)}")
+    return stop  # not reached: fail() exits

@@ -296,7 +296,7 @@ class ControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    stop = init_ros(args)
+    stop = init_ros(args, "ssmr_controller", __doc__ or "", CONTROLLER_SPEC)
     node = None
     code = 0
     try:

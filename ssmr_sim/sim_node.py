@@ -332,7 +332,7 @@ def _latency_text(lat: list[float]) -> str:
 
 
 def main(args: list[str] | None = None) -> int:
-    stop = init_ros(args)
+    stop = init_ros(args, "ssmr_sim", __doc__ or "", SIM_SPEC)
     node = None
     code = 0
     try:

@@ -98,3 +98,66 @@ def test_startup_refusal_names_the_parameter(ctx):
         _node(ControllerNode, ctx, [("k1", 0.0)])
     with pytest.raises(ParameterError, match="'goal'"):
         _node(ControllerNode, ctx, [("goal", [0.0, math.nan, 0.0])])
+
+
+def test_types_stay_those_declared(ctx):
+    """`ros2 param set ... gamma 4` sends an integer: gamma stays a double."""
+    node = _node(ControllerNode, ctx, [("gamma", 9), ("goal", [1, 2, 0])])
+    try:
+        double = Parameter.Type.DOUBLE
+        assert node.get_parameter("gamma").type_ == double  # 9 from a file or -p
+        assert node.get_parameter("goal").type_ == Parameter.Type.DOUBLE_ARRAY
+        assert node.set_parameters([Parameter("gamma", value=4)])[0].successful
+        assert node.get_parameter("gamma").type_ == double
+        assert node.get_parameter("gamma").value == 4.0
+        assert node.describe_parameter("gamma").type == double.value
+        # a value of another type is refused, and leaves the declared type
+        r = node.set_parameters([Parameter("gamma", value="four")])[0]
+        assert not r.successful and "'gamma'" in r.reason and "number" in r.reason
+        assert node.describe_parameter("gamma").type == double.value
+        assert node.set_parameters([Parameter("goal", value=[3, 4, 1])])[0].successful
+        assert node.get_parameter("goal").type_ == Parameter.Type.DOUBLE_ARRAY
+        assert list(node.get_parameter("goal").value) == [3.0, 4.0, 1.0]
+    finally:
+        node.destroy_node()
+    sim = _node(SimNode, ctx, [("seed", 3.0)])
+    try:
+        assert sim.get_parameter("seed").type_ == Parameter.Type.INTEGER
+        r = sim.set_parameters([Parameter("seed", value=2.5)])[0]
+        assert not r.successful and "integer" in r.reason
+        assert sim.describe_parameter("seed").type == Parameter.Type.INTEGER.value
+    finally:
+        sim.destroy_node()
+
+
+def test_misspelt_parameter_is_reported_with_the_closest_name(ctx, capfd):
+    node = _node(ControllerNode, ctx, [("gama", 4.0), ("use_sim_time", False)])
+    node.destroy_node()
+    err = capfd.readouterr().err
+    assert "'gama'" in err and "did you mean 'gamma'" in err
+    assert "use_sim_time" not in err  # rclpy's own
+
+
+def _run_node(module, *args, env):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", module, *args], env=env, capture_output=True,
+                          text=True, timeout=60)
+
+
+@pytest.mark.parametrize("module", ["ssmr_control.controller_node", "ssmr_sim.sim_node"])
+def test_command_line_help_and_errors(ros_env, tmp_path, module):
+    r = _run_node(module, "--help", env=ros_env)
+    assert r.returncode == 0 and r.stdout.startswith("usage: ros2 run ssmr_stabilizer")
+    assert "--params-file" in r.stdout and "odom_frame" in r.stdout
+    for args, needle in (
+            (["--ros-args", "--params-file", str(tmp_path / "nope.yaml")], "no such file"),
+            (["--ros-args", "--params-file", str(tmp_path)], "is a directory"),
+            (["--ros-args", "-p", "gamma:=[1"], "parameter override rule"),
+            (["--ros-args", "--bogus"], "unknown ROS arguments: --bogus"),
+            (["--frobnicate"], "unknown argument --frobnicate")):
+        r = _run_node(module, *args, env=ros_env)
+        assert r.returncode == 2, (args, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and needle in lines[0] and "error:" in lines[0], (args, lines)
