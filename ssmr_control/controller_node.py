@@ -8,7 +8,9 @@ remapping work.
   (geometry_msgs/PoseStamped, e.g. RViz2's "2D Goal Pose");
 * pub ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``stamped:=true``),
   ``controller_state`` (std_msgs/Float64MultiArray, fields named in
-  ``layout.dim[0].label``), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz);
+  ``layout.dim[0].label``), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz),
+  ``markers`` (visualization_msgs/MarkerArray: the goal and the (46) bound, on each change
+  and at 1 Hz); QoS in ``ssmr_common/ros_qos.py`` (``lockstep`` keeps every command);
 * service ``~/enable`` (std_srvs/SetBool): off publishes one stop, then nothing.
 
 Safety: odometry with NaN/Inf, a bad quaternion or another frame is refused with a
@@ -33,14 +35,16 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
+from visualization_msgs.msg import MarkerArray
 
+from ssmr_common import ros_qos
 from ssmr_common.angles import yaw_from_quaternion
 from ssmr_common.params import ParameterError
 from ssmr_common.ros_params import Listened, ParameterGuard
 from ssmr_common.ros_shutdown import POLL, init_ros
+from ssmr_common.ros_viz import goal_markers
 
 from .params import CONTROLLER_SPEC, ControllerParams
 from .stabilizer import Stabilizer
@@ -105,23 +109,25 @@ class ControllerNode(Node):
         self.saturated_samples = 0
         self.rejected = 0
 
-        # Deep enough that a recorder beside us loses nothing at kHz rates, even if it stalls
-        # for a few seconds (10 000 commands: 5 s at 2 kHz; memory is taken only when used).
-        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        # Real time: the newest command only; lock-step: every one, for a recorder.
         cmd_type = TwistStamped if self.stamped else Twist
-        self.cmd_pub = self.create_publisher(cmd_type, "cmd_vel", qos)
-        self.state_pub = self.create_publisher(Float64MultiArray, "controller_state", qos)
+        self.cmd_pub = self.create_publisher(cmd_type, "cmd_vel",
+                                             ros_qos.cmd_vel_pub(v["lockstep"]))
+        self.state_pub = self.create_publisher(Float64MultiArray, "controller_state",
+                                               ros_qos.state_pub())
         self._state_listened = Listened(self.state_pub)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.marker_pub = self.create_publisher(MarkerArray, "markers", ros_qos.marker_pub())
+        self._odom_stamp = None  # of the last odometry: the markers' stamp (sim time)
         # Only the newest odometry matters to a controller: no backlog of stale poses.
-        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(Odometry, "odom", self._on_odom, latest)
+        self.create_subscription(Odometry, "odom", self._on_odom, ros_qos.odom_sub())
         self.create_subscription(PoseStamped, "goal_pose", self._on_goal, 10)
         self.create_service(SetBool, "~/enable", self._on_enable)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(max(0.005, min(0.1, v["odom_timeout"] / 5)), self._watchdog,
                           clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.create_timer(1.0, self.publish_goal, clock=steady)  # for viewers that join late
 
         self._cmd = cmd_type()
         self._twist = self._cmd.twist if self.stamped else self._cmd
@@ -140,6 +146,13 @@ class ControllerNode(Node):
         self.stab.set_params(obj)
         if values["enabled"] != self.enabled:
             self._set_enabled(values["enabled"])
+        self.publish_goal()
+
+    def publish_goal(self) -> None:
+        p = self.params.obj
+        stamp = self._odom_stamp or self.get_clock().now().to_msg()
+        self.marker_pub.publish(goal_markers(self, self.params.values["odom_frame"], p.goal,
+                                             p.position_bound(), stamp))
 
     # -- helpers -------------------------------------------------------------------------
     def _warn(self, kind: str, text: str) -> None:
@@ -189,6 +202,7 @@ class ControllerNode(Node):
             self._stop_once(msg.header.stamp)
             return
         self._fault = None
+        self._odom_stamp = msg.header.stamp
         if not self.enabled:
             return
         st = msg.header.stamp
@@ -281,7 +295,8 @@ class ControllerNode(Node):
             level, text = DiagnosticStatus.OK, "controlling"
         out = self.stab.out
         status = DiagnosticStatus(
-            level=level, name=f"{self.get_name()}: stabilizer", message=text,
+            level=level, name=f"{self.get_fully_qualified_name().lstrip('/')}: stabilizer",
+            message=text,
             hardware_id=self.get_namespace(),
             values=[KeyValue(key=k, value=f"{v:.6g}" if isinstance(v, float) else str(v))
                     for k, v in (("samples", self.samples),

@@ -45,6 +45,9 @@ CONTROLLER_SPEC = Spec([
     Param("base_frame", "base_link", "child frame of the odometry"),
     Param("enabled", True, "control on at start; the 'enable' service switches it"),
     Param("max_period", 0.25, "longest odometry interval integrated; longer restarts (s)", **_POS),
+    Param("lockstep", False, "the simulator runs in lock-step: cmd_vel keeps every command"
+          " until each reader has it (a recorder loses none); false (real time): only the"
+          " newest, so that a slow driver is never handed a backlog", read_only=True),
 ])
 
 

@@ -69,15 +69,24 @@ SIM_SPEC = Spec([
     Param("real_time_factor", 1.0, "sim time per wall time in real-time mode", **_POS, hi=1e3),
     Param("lockstep", False, "wait for the command answering each odometry before stepping",
           read_only=True),
-    Param("wait_subscribers", 1, "lock-step starts once odom has this many subscribers"
-          " (controller, recorder, ...), waiting at most 30 s", lo=0, hi=100, read_only=True),
+    Param("wait_subscribers", 1, "the run (lock-step or real time) starts once odom has this"
+          " many subscribers (controller, recorders, ...), waiting at most 30 s", lo=0, hi=100,
+          read_only=True),
     Param("lockstep_timeout", 1.0, "longest wait for a command in lock-step (wall s)", **_POS),
     Param("stamped", False, "take geometry_msgs/TwistStamped instead of Twist on cmd_vel",
           read_only=True),
     Param("duration", 0.0, "sim seconds to run, then exit; 0 = forever", lo=0.0),
     Param("odom_frame", "odom", "frame of the published pose", read_only=True),
     Param("base_frame", "base_link", "child frame of the odometry", read_only=True),
-    Param("publish_clock", True, "publish /clock for use_sim_time", read_only=True),
+    Param("publish_clock", True, "publish /clock (sim time) for use_sim_time; when not given,"
+          " true in the root namespace and false under one (two simulators must not both"
+          " drive the global /clock)", read_only=True),
+    Param("publish_tf", True, "publish odom_frame -> base_frame on /tf (tf2_msgs/TFMessage)",
+          read_only=True),
+    Param("tf_rate", 100.0, "at most this many /tf messages per sim second, one per"
+          " odometry message at or below odom_rate (Hz)", **_POS),
+    Param("marker_rate", 10.0, "markers (footprint, heading, trail) per sim second on"
+          " 'markers' (visualization_msgs/MarkerArray), 0 = none (Hz)", lo=0.0),
 ])
 
 

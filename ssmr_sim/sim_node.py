@@ -5,13 +5,17 @@ TwistStamped with ``stamped:=true`` as Jazzy's diff_drive_controller), holds the
 command (zero-order hold), stops the robot when no valid command came for ``cmd_timeout``
 (sim s), integrates at ``step_rate`` and publishes ``odom`` (nav_msgs/Odometry: pose in
 ``odom_frame``, twist ``v_x, v_y, omega`` in ``base_frame``, REP-103/105) at ``odom_rate``,
-stamped with sim time, and ``/clock`` so that other nodes can use ``use_sim_time``.
+stamped with sim time, and ``/clock`` so that other nodes can use ``use_sim_time``. For
+RViz2 and Foxglove: ``odom_frame -> base_frame`` on ``/tf`` (``publish_tf``, when tf2_msgs
+is installed) and markers of the footprint, heading and trail on ``markers``.
 
 Modes: real time (``real_time_factor``) and lock-step (``lockstep:=true``): after each
 odometry message it waits (at most ``lockstep_timeout`` wall s) for the command that
 answers it, then integrates the next period; a run is then deterministic and as fast as
-the machine allows. ``duration`` (sim s) ends the node cleanly. Service ``~/reset``
-(std_srvs/Trigger) puts the robot back at ``initial_pose`` and sim time back to 0.
+the machine allows. Both start once ``wait_subscribers`` readers are there (a recorder
+then has the run from its first message). ``duration`` (sim s) ends the node cleanly.
+Service ``~/reset`` (std_srvs/Trigger) puts the robot back at ``initial_pose`` and sim time
+back to 0. QoS: ``ssmr_common/ros_qos.py``.
 """
 
 from __future__ import annotations
@@ -26,19 +30,26 @@ from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from ssmr_common import ros_qos
 from ssmr_common.params import ParameterError
 from ssmr_common.ros_params import Listened, ParameterGuard
 from ssmr_common.ros_shutdown import POLL, StopRequest, init_ros
+from ssmr_common.ros_viz import RobotMarkers, TfPublisher
 
 from .driver import RobotDriver
 from .params import SIM_SPEC, SimParams
 from .plant import make_plant
 
 _WARN_PERIOD = 2.0
+#: Odometry rates above this cannot be kept in real time by these Python nodes on 2 cores
+#: (bench/bench_realtime.py measures it): said once at start.
+REALTIME_MAX_RATE = 500.0
+_BEHIND_WINDOW = 1.0  # wall s over which overruns are counted for the "behind" warning
+_BEHIND_FRACTION = 0.05  # warn when more than this fraction of the periods overran
+_WAIT_LIMIT = 30.0  # wall s: the longest a run waits for its readers
 
 
 class SimNode(Node):
@@ -72,21 +83,22 @@ class SimNode(Node):
         self._sent: dict[tuple[int, int], float] = {}
         self.latencies: list[float] = []
 
-        # Deep enough that a recorder beside us loses nothing at kHz rates.
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         # Lock-step: keep every sample until each reader has it (publish blocks instead of
         # overwriting), so a slow recorder slows the run down rather than losing odometry.
-        odom_qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                              reliability=ReliabilityPolicy.RELIABLE) if self.lockstep else qos
-        self.odom_pub = self.create_publisher(Odometry, "odom", odom_qos)
-        self.clock_pub = (self.create_publisher(Clock, "/clock", 10)
-                          if v["publish_clock"] else None)
-        # Only the newest command matters to a driver.
-        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        self.odom_pub = self.create_publisher(Odometry, "odom", ros_qos.odom_pub(self.lockstep))
+        self.clock_pub = (self.create_publisher(Clock, "/clock", ros_qos.clock_pub(self.lockstep))
+                          if self._publishes_clock(v) else None)
         self._clock_listened = Listened(self.clock_pub) if self.clock_pub else False
-        self.create_subscription(TwistStamped if self.stamped else Twist, "cmd_vel",
-                                 self._on_cmd, latest)
+        self._cmd_sub = None
+        self._subscribe_cmd()
         self.create_service(Trigger, "~/reset", self._on_reset)
+        self._tf = (TfPublisher(self, v["odom_frame"], v["base_frame"]) if v["publish_tf"]
+                    else None)
+        self._markers: RobotMarkers | None = None
+        if v["marker_rate"] > 0.0:  # now: a recorder finds the topic before the run starts
+            self._make_markers()
+        self._next_tf = 0.0  # sim time of the next /tf and markers message
+        self._next_marker = 0.0
 
         self._odom = Odometry()
         self._odom.header.frame_id = v["odom_frame"]
@@ -96,6 +108,40 @@ class SimNode(Node):
             ("lock-step, " if self.lockstep else f"real time x{v['real_time_factor']:g}, ") +
             f"odom {v['odom_rate']:g} Hz, plant {v['step_rate']:g} Hz, friction "
             f"{self.params.obj.friction}, start {list(self.params.obj.initial_pose)}")
+        rate = v["odom_rate"] * v["real_time_factor"]
+        if not self.lockstep and rate > REALTIME_MAX_RATE:
+            self.get_logger().warning(
+                f"real time at {rate:g} odometry messages per wall second: these Python nodes"
+                f" keep real time up to about {REALTIME_MAX_RATE:g} Hz on 2 cores. For the"
+                " paper's 2 kHz configs use lockstep:=true (or ssmr_experiment); for real"
+                " time use config/minitracker.yaml (50 Hz odometry, the sampled law)")
+
+    def _make_markers(self) -> None:
+        p = self.params.obj
+        self._markers = RobotMarkers(self, self.params.values["odom_frame"], p.a, p.b,
+                                     p.half_track, p.wheel_radius)
+
+    def _publishes_clock(self, v) -> bool:
+        if "publish_clock" in getattr(self, "_parameter_overrides", {}):
+            return v["publish_clock"]
+        if self.get_namespace() != "/":
+            self.get_logger().info(
+                f"in namespace {self.get_namespace()}: not publishing the global /clock (two"
+                " simulators would both drive it); publish_clock:=true for one of them")
+            return False
+        return v["publish_clock"]
+
+    def _subscribe_cmd(self) -> None:
+        """cmd_vel, the newest command; in real time none older than two periods (QoS)."""
+        v = self.params.values
+        max_age = (None if self.lockstep
+                   else ros_qos.cmd_max_age(v["odom_rate"], v["real_time_factor"]))
+        if self._cmd_sub is not None:
+            self.destroy_subscription(self._cmd_sub)
+        self._cmd_sub_key = (v["odom_rate"], v["real_time_factor"])
+        self._cmd_sub = self.create_subscription(
+            TwistStamped if self.stamped else Twist, "cmd_vel", self._on_cmd,
+            ros_qos.cmd_vel_sub(max_age))
 
     # -- parameters ----------------------------------------------------------------------
     def _apply_params(self, obj: SimParams, values) -> None:
@@ -106,6 +152,9 @@ class SimNode(Node):
         self.driver.plant.state = st
         self._t0 = t
         self.driver.command(0.0, *self._cmd)
+        if not self.lockstep and self._cmd_sub_key != (values["odom_rate"],
+                                                       values["real_time_factor"]):
+            self._subscribe_cmd()  # the commands' lifespan is two of the new periods
 
     # -- helpers -------------------------------------------------------------------------
     @property
@@ -137,13 +186,23 @@ class SimNode(Node):
     def odom_period(self) -> float:
         return 1.0 / self.params.values["odom_rate"]
 
-    def publish_odometry(self) -> None:
-        st = self.driver.odometry()
-        t = self._t0 + st.stamp  # the measurement's time (earlier with odom_delay)
+    @staticmethod
+    def _split(t: float) -> tuple[int, int]:
         sec = int(t)
         nsec = int(round((t - sec) * 1e9))
         if nsec >= 1_000_000_000:
             sec, nsec = sec + 1, nsec - 1_000_000_000
+        return sec, nsec
+
+    def publish_odometry(self) -> None:
+        st = self.driver.odometry()
+        t = self._t0 + st.stamp  # the measurement's time (earlier with odom_delay)
+        # /clock first: a reader on sim time (a recorder) is then at this message's time
+        # when it takes the message.
+        if self.clock_pub is not None and self._clock_listened:
+            self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = self._split(self.t_sim)
+            self.clock_pub.publish(self._clock_msg)
+        sec, nsec = self._split(t)
         m = self._odom
         m.header.stamp.sec = sec
         m.header.stamp.nanosec = nsec
@@ -166,10 +225,23 @@ class SimNode(Node):
         else:
             self.odom_pub.publish(m)
         self.published += 1
-        if self.clock_pub is not None and self._clock_listened:
-            self._clock_msg.clock.sec = sec
-            self._clock_msg.clock.nanosec = nsec
-            self.clock_pub.publish(self._clock_msg)
+        self._publish_views(t, m.header.stamp, st.X, st.Y, st.theta)
+
+    def _publish_views(self, t: float, stamp, x: float, y: float, theta: float) -> None:
+        """/tf and the markers of the odometry just published, each at its own rate."""
+        v = self.params.values
+        if self._tf is not None and t >= self._next_tf - 1e-9:
+            self._tf.publish(stamp, x, y, theta)
+            self._next_tf = t + 1.0 / v["tf_rate"]
+        if v["marker_rate"] <= 0.0:
+            return
+        if self._markers is None:
+            self._make_markers()
+        if t >= self._next_marker - 1e-9:
+            self._markers.publish(stamp, x, y, theta)
+            self._next_marker = t + 1.0 / v["marker_rate"]
+        else:
+            self._markers.add_point(x, y)
 
     def _publish_blocking(self, msg) -> None:
         """Publish on the keep-all odometry writer, waiting while a slow reader catches up.
@@ -222,6 +294,9 @@ class SimNode(Node):
         self._t0 = 0.0
         self._cmd = (0.0, 0.0)
         self._cmd_time = 0.0
+        self._next_tf = self._next_marker = 0.0
+        if self._markers is not None:
+            self._markers.clear_trail()
         resp.success = True
         resp.message = "robot at initial_pose, sim time 0"
         return resp
@@ -234,20 +309,37 @@ class SimNode(Node):
         d = self.params.values["duration"]
         return d > 0.0 and self.t_sim >= d - 1e-9
 
-    def run_lockstep(self, executor: SingleThreadedExecutor) -> None:
-        """Publish, wait for the answer, integrate; until ``duration`` or shutdown."""
-        v = self.params.values
-        # Start only once somebody listens and answers (bounded): no message is lost.
-        deadline = time.monotonic() + 30.0
-        while self.running() and time.monotonic() < deadline and (
-                self.odom_pub.get_subscription_count() < v["wait_subscribers"]
-                or self.count_publishers("cmd_vel") == 0):
+    def _readers_ready(self) -> bool:
+        if self.odom_pub.get_subscription_count() < self.params.values["wait_subscribers"]:
+            return False
+        # Lock-step also needs someone to answer.
+        return not self.lockstep or self.count_publishers(self._cmd_sub.topic_name) > 0
+
+    def wait_for_readers(self, executor: SingleThreadedExecutor) -> None:
+        """Start only once the readers are there (bounded): a recorder misses no message."""
+        deadline = time.monotonic() + _WAIT_LIMIT
+        if not self._readers_ready():
+            n = self.params.values["wait_subscribers"]
+            self.get_logger().info(
+                f"waiting for {n} reader{'s' if n > 1 else ''} of odom (wait_subscribers)"
+                + (" and a publisher of cmd_vel" if self.lockstep else ""))
+        while self.running() and not self._readers_ready():
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f"starting after {_WAIT_LIMIT:g} s without all the readers of"
+                    " wait_subscribers")
+                break
             executor.spin_once(timeout_sec=0.05)
         # Our side has matched them; give their side a moment too, or a reader that matches
         # late (volatile) starts after our first messages.
         end = time.monotonic() + 0.25
         while self.running() and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
+
+    def run_lockstep(self, executor: SingleThreadedExecutor) -> None:
+        """Publish, wait for the answer, integrate; until ``duration`` or shutdown."""
+        v = self.params.values
+        self.wait_for_readers(executor)
         period = self.odom_period
         rtf = v["real_time_factor"]
         waiting = True  # False after a timeout: free-run in real time until commands return
@@ -286,6 +378,18 @@ class SimNode(Node):
         self.lockstep_rate = stepped / wall if wall > 0 else 0.0
         self.done = True
 
+    def _check_behind(self, window: tuple[float, int, int], late: bool):
+        """Warn (throttled) when more than 5 % of the periods of the last second overran."""
+        begin, periods, late_ones = window[0], window[1] + 1, window[2] + late
+        now = time.perf_counter()
+        if now - begin < _BEHIND_WINDOW:
+            return begin, periods, late_ones
+        if late_ones > _BEHIND_FRACTION * periods:
+            self._warn("behind", f"falling behind real time: {late_ones} of the last {periods}"
+                       f" periods overran at {self.params.values['odom_rate']:g} Hz odometry"
+                       " (lower odom_rate, or lockstep:=true)")
+        return now, 0, 0
+
     def run_realtime(self, executor: SingleThreadedExecutor) -> None:
         """Publish, take commands as they come until the next period is due, integrate.
 
@@ -294,11 +398,13 @@ class SimNode(Node):
         zero-order hold starts when the command arrived, not at the next period.
         """
         v = self.params.values
+        self.wait_for_readers(executor)
         period = self.odom_period
         rtf = v["real_time_factor"]
         start = self._run_start = time.perf_counter()
         t0 = self.t_sim
         self._wall_map = (start, t0, rtf)
+        window = (start, 0, 0)  # (wall start, periods, overruns) of the "behind" check
         while self.running() and not self.done:
             self.publish_odometry()
             if self.finished():
@@ -310,8 +416,10 @@ class SimNode(Node):
                 if left <= 0.0:
                     break
                 executor.spin_once(timeout_sec=min(left, POLL))
-            if -left > period / rtf:
+            late = -left > period / rtf
+            if late:
                 self.overruns += 1
+            window = self._check_behind(window, late)
             self.integrate(period)
         self.run_wall = time.perf_counter() - start
         self._wall_map = None

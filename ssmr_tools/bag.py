@@ -4,7 +4,8 @@ Any rosbag2 bag (MCAP or sqlite3; ours from ``ssmr_record`` or one from ``ros2 b
 is read with rosbags' AnyReader. ``report`` computes the metrics of
 :func:`ssmr_tools.metrics.compute_metrics` from the odometry and the commands in the bag,
 ``plot`` draws the four-panel figure of :func:`ssmr_tools.plotting.plot_runs`.
-Times are receive times (the bag's log time), in s from the first odometry message.
+Times are the run's own (the odometry header stamps, sim time in a simulated run), in s
+from the first odometry message; ``--stamps receive`` takes the bag's log (receive) times.
 """
 
 from __future__ import annotations
@@ -184,13 +185,14 @@ def _stamp_ns(stamp) -> int:
 
 
 def load_run(reader, odom_topic: str | None = None, cmd_topic: str | None = None,
-             stamps: str = "receive") -> BagRun:
+             stamps: str = "header") -> BagRun:
     """Odometry, commands, last goal and tau_s of the run in ``reader``.
 
     The commands, goal and controller state are looked for beside the odometry topic
-    (``/robot1/odom`` -> ``/robot1/cmd_vel``, ...). ``stamps``: ``receive`` takes the log
-    (receive) times; ``header`` the odometry's header stamps, and for each command its
-    TwistStamped stamp or, for a Twist, the stamp of the last odometry received before it.
+    (``/robot1/odom`` -> ``/robot1/cmd_vel``, ...). ``stamps``: ``header`` (the default)
+    takes the odometry's header stamps, and for each command its TwistStamped stamp or, for
+    a Twist, the stamp of the last odometry received before it: the run's own clock, right
+    whatever the recorder's clock was; ``receive`` takes the log (receive) times.
     """
     from .metrics import RunData
 
@@ -325,7 +327,7 @@ def cmd_info(args) -> int:
 
 def report(bag: str | Path, goal=None, params: list[str] | None = None,
            odom: str | None = None, cmd: str | None = None,
-           stamps: str = "receive") -> dict[str, Any]:
+           stamps: str = "header") -> dict[str, Any]:
     """The report of one bag (what ``ssmr_bag report --json`` prints). Raises CliError."""
     from .metrics import compute_metrics
 
@@ -482,9 +484,10 @@ def _parser() -> argparse.ArgumentParser:
                        "named .../odom)")
         p.add_argument("--cmd", metavar="TOPIC", help="command topic (default: cmd_vel beside "
                        "the odometry)")
-        p.add_argument("--stamps", choices=("receive", "header"), default="receive",
-                       help="time axis: receive (log) times (default), or the odometry header "
-                       "stamps (a Twist command takes the stamp of the odometry before it)")
+        p.add_argument("--stamps", choices=("receive", "header"), default="header",
+                       help="time axis: the odometry header stamps, the run's own clock (default;"
+                       " a Twist command takes the stamp of the odometry before it), or the"
+                       " receive (log) times")
 
     def params_opts(p):
         p.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "THETA"),

@@ -1,9 +1,11 @@
 """ssmr_demo: a recorded stabilization run through the ROS nodes, then its report and plot.
 
 Starts ``ssmr_record``, ``ssmr_controller`` and ``ssmr_sim`` as separate processes with one
-parameter file (the paper's Gamma = 8 case by default), lets the simulator run for
-``duration`` and end, stops the others with SIGINT (so the bag is finalized), and then
-computes the metrics and the four-panel figure from the bag, as ``ssmr_bag`` would:
+parameter file, lets the simulator run for ``duration`` and end, stops the others with
+SIGINT (so the bag is finalized), and then computes the metrics and the four-panel figure
+from the bag, as ``ssmr_bag`` would. Lock-step (the default) runs the paper's Gamma = 8
+case at 2 kHz, recorded on sim time; ``--realtime`` runs ``config/minitracker.yaml``, the
+real-time config (50 Hz odometry, the sampled law), for 20 s, recorded on the wall clock:
 
     runs/<name>/bag/          rosbag2 bag (metadata.yaml + .mcap)
     runs/<name>/metrics.json  the metrics, from the bag
@@ -26,14 +28,19 @@ from ssmr_common.params import ParameterError
 PACKAGE = "ssmr_stabilizer"
 
 
-def default_params() -> Path:
-    """config/paper_gamma8.yaml of the source tree, else of the installed package share."""
-    here = Path(__file__).resolve().parents[1] / "config" / "paper_gamma8.yaml"
+LOCKSTEP_CONFIG, REALTIME_CONFIG = "paper_gamma8.yaml", "minitracker.yaml"
+DEFAULT_DURATION = {True: 10.0, False: 20.0}  # s: lock-step (the paper's 10 s), real time
+
+
+def default_params(lockstep: bool = True) -> Path:
+    """The config of the mode, from the source tree, else from the installed package share."""
+    name = LOCKSTEP_CONFIG if lockstep else REALTIME_CONFIG
+    here = Path(__file__).resolve().parents[1] / "config" / name
     if here.exists():
         return here
     from ament_index_python.packages import get_package_share_directory
 
-    return Path(get_package_share_directory(PACKAGE)) / "config" / "paper_gamma8.yaml"
+    return Path(get_package_share_directory(PACKAGE)) / "config" / name
 
 
 def _start(module: str, args: list[str], log: Path, env: dict) -> subprocess.Popen:
@@ -90,10 +97,14 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
     procs: list[subprocess.Popen] = []
     try:
         if record:
-            procs.append(_start("ssmr_tools.recorder", ["-o", str(bag)], out / "record.log", env))
+            # Lock-step: log times on sim time, so that the bag spans the run's own 10 s.
+            rec_args = ["-o", str(bag), *(["--use-sim-time"] if lockstep else [])]
+            procs.append(_start("ssmr_tools.recorder", rec_args, out / "record.log", env))
         # odom_timeout is wall clock; in lock-step a slow recorder may hold the simulator
-        # back for a while (it waits rather than lose a message), which is no fault.
-        ctrl_args = [*ros, "-p", "odom_timeout:=10.0"] if lockstep else ros
+        # back for a while (it waits rather than lose a message), which is no fault; and
+        # the recorder must get every command (lockstep: cmd_vel keeps them all).
+        ctrl_args = ([*ros, "-p", "odom_timeout:=10.0", "-p", "lockstep:=true"] if lockstep
+                     else ros)
         procs.append(_start("ssmr_control.controller_node", ctrl_args, out / "controller.log",
                             env))
         # The recorder subscribes to a topic once its publisher shows up: let it catch the
@@ -142,14 +153,16 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ssmr_demo", description=__doc__.splitlines()[0])
     ap.add_argument("--params", type=Path, default=None,
-                    help="parameter file for both nodes (default: config/paper_gamma8.yaml)")
+                    help=f"parameter file for both nodes (default: config/{LOCKSTEP_CONFIG},"
+                         f" with --realtime config/{REALTIME_CONFIG})")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
                       help="deterministic lock-step run, as fast as the machine allows (default)")
     mode.add_argument("--realtime", dest="lockstep", action="store_false",
                       help="real-time run (see --real-time-factor)")
     ap.add_argument("--real-time-factor", type=float, default=1.0)
-    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds (10)")
+    ap.add_argument("--duration", type=float, default=None,
+                    help="simulated seconds (default: 10 lock-step, 20 real time)")
     ap.add_argument("--name", default=None, help="run name: output in runs/NAME")
     ap.add_argument("--out", type=Path, default=None, help="output directory (overrides --name)")
     ap.add_argument("--no-record", action="store_true", help="run without recording")
@@ -158,7 +171,9 @@ def main(argv: list[str] | None = None) -> int:
         extra = extra[1:]
     elif extra:
         ap.error(f"unknown arguments {extra} (ROS arguments go after --ros-args)")
-    params = args.params or default_params()
+    params = args.params or default_params(args.lockstep)
+    if args.duration is None:
+        args.duration = DEFAULT_DURATION[args.lockstep]
     name = args.name or time.strftime(f"{params.stem}_%Y%m%d-%H%M%S")
     out = args.out or Path("runs") / name
     if args.duration <= 0 or args.real_time_factor <= 0:

@@ -3,8 +3,10 @@
 The node ``ssmr_record`` subscribes to each topic as soon as it appears in the graph (it keeps
 polling), with the type the graph gives and a QoS adapted to the publishers' offers, and writes
 the serialized messages untouched (``raw=True``). Log time is the receive time on the node
-clock (sim time under ``use_sim_time``); publish time is the publisher's DDS source timestamp
-with ``--executor single`` (Jazzy's EventsExecutor, the default, gives no message info).
+clock: the wall clock, or with ``--use-sim-time`` (as ``ros2 bag record --use-sim-time``) the
+``/clock`` time, so that a simulated run spans its own duration in Foxglove; publish time is
+the publisher's DDS source timestamp with ``--executor single`` (Jazzy's EventsExecutor, the
+default, gives no message info).
 Chunks are written as they fill, and every ``--flush-interval`` s; SIGINT and SIGTERM finalize
 the bag, and a hard kill leaves a file that ``ssmr_bag recover`` repairs.
 """
@@ -25,7 +27,8 @@ from ssmr_common.ros_shutdown import StopRequest
 from .bagio import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter, qos_dict
 
 #: The topics of a run (relative names resolve in the node's namespace).
-DEFAULT_TOPICS = ("odom", "cmd_vel", "goal_pose", "controller_state", "/clock", "/diagnostics")
+DEFAULT_TOPICS = ("odom", "cmd_vel", "goal_pose", "controller_state", "markers", "/tf",
+                  "/clock", "/diagnostics")
 POLL_PERIOD = 0.1  # s between graph polls for topics not yet subscribed
 
 
@@ -39,6 +42,10 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--topics", nargs="+", metavar="TOPIC", default=list(DEFAULT_TOPICS),
                     help="topics to record; relative names are in the node namespace "
                          f"(default: {' '.join(DEFAULT_TOPICS)})")
+    ap.add_argument("--use-sim-time", action="store_true",
+                    help="log times on the /clock (sim) time, as ros2 bag record --use-sim-time"
+                         " (= --ros-args -p use_sim_time:=true); messages before the first"
+                         " /clock are logged at 0")
     ap.add_argument("--max-duration", type=float, default=0.0, metavar="S",
                     help="stop after this many wall-clock seconds (0: until SIGINT/SIGTERM)")
     ap.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, metavar="BYTES",
@@ -195,11 +202,16 @@ def main(argv: list[str] | None = None) -> int:
     rec = None
     executor = None
     try:
-        node = rclpy.create_node("ssmr_record")
+        from rclpy.parameter import Parameter
+
+        overrides = [Parameter("use_sim_time", value=True)] if args.use_sim_time else []
+        node = rclpy.create_node("ssmr_record", parameter_overrides=overrides)
+        sim_time = bool(node.get_parameter("use_sim_time").value)
         bag.custom_data.update({
             "node": node.get_fully_qualified_name(),
-            "use_sim_time": str(bool(node.get_parameter("use_sim_time").value)).lower(),
-            "log_time": "receive time on the node clock",
+            "use_sim_time": str(sim_time).lower(),
+            "log_time": ("receive time on the node clock: /clock (sim) time" if sim_time
+                         else "receive time on the node clock: system time"),
             "publish_time": ("DDS source timestamp" if args.executor == "single"
                              else "receive time (EventsExecutor: no message info)"),
             "executor": args.executor,

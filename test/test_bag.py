@@ -329,11 +329,14 @@ def test_run_data_from_bag_is_the_run(tmp_path, sim):
     """The arrays read back are those written (times from the first odometry)."""
     bag = write_ours(tmp_path / "run", _msgs(sim))
     with bagcli.open_bag(bag) as reader:
-        br = bagcli.load_run(reader)
+        br = bagcli.load_run(reader, stamps="receive")
+        header = bagcli.load_run(reader).run  # the default: the odometry stamps
     r: RunData = br.run
     want = sim.run_data()
     np.testing.assert_allclose(r.t, want.t, atol=1e-9)
-    np.testing.assert_allclose(r.cmd_t, want.cmd_t + 1e-6, atol=1e-9)
+    np.testing.assert_allclose(r.cmd_t, want.cmd_t + 1e-6, atol=1e-9)  # logged 1 us later
+    np.testing.assert_allclose(header.t, want.t, atol=1e-9)
+    np.testing.assert_allclose(header.cmd_t, want.cmd_t, atol=1e-9)  # its odometry's stamp
     for name in ("X", "Y", "v_x", "v_y", "omega", "cmd_v_x", "cmd_omega"):
         np.testing.assert_allclose(getattr(r, name), getattr(want, name), err_msg=name)
     np.testing.assert_allclose(np.cos(r.theta), np.cos(want.theta), atol=1e-12)
@@ -341,19 +344,21 @@ def test_run_data_from_bag_is_the_run(tmp_path, sim):
 
 
 def test_header_stamps(tmp_path, sim, capsys):
-    """A run recorded on the wall clock at 1/3 speed: header stamps give the run's own times."""
+    """A run recorded on the wall clock at 1/3 speed: header stamps (the default) give the
+    run's own times, receive stamps the recorder's."""
     goal = (0.0, 0.0, 0.0)
     want = expected_metrics(sim, goal)
     for stamped in (False, True):
         bag = write_ours(tmp_path / f"slow{stamped}", _msgs(sim, stamped=stamped, wall_scale=3.0))
-        code, out, err = run_cli(capsys, "report", bag, "--params", PARAMS, "--json")
+        code, out, err = run_cli(capsys, "report", bag, "--params", PARAMS, "--json",
+                                 "--stamps", "receive")
         assert code == 0, err
         assert json.loads(out)["metrics"]["control_rate"] == pytest.approx(RATE / 3, rel=1e-6)
-        code, out, err = run_cli(capsys, "report", bag, "--params", PARAMS, "--json",
-                                 "--stamps", "header")
-        assert code == 0, err
-        rep = json.loads(out)
-        assert rep["stamps"] == "header"
-        assert_metrics_close(rep["metrics"], want)
+        for extra in ([], ["--stamps", "header"]):
+            code, out, err = run_cli(capsys, "report", bag, "--params", PARAMS, "--json", *extra)
+            assert code == 0, err
+            rep = json.loads(out)
+            assert rep["stamps"] == "header"
+            assert_metrics_close(rep["metrics"], want)
     code, out, err = run_cli(capsys, "plot", bag, "--stamps", "header", "-o", tmp_path / "h.png")
     assert code == 0, err

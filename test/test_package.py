@@ -113,13 +113,14 @@ def test_colcon_test_runs_the_suite(colcon_ws):
 
 def test_cores_import_no_ros_and_not_each_other():
     """The dependency rule of the design: nodes -> cores, never cores -> ROS or core -> core."""
-    shells = {"controller_node.py", "sim_node.py", "ros_params.py", "ros_shutdown.py"}
+    shells = {"controller_node.py", "sim_node.py"}  # and ssmr_common/ros_*.py
     ros = ("rclpy", "rcl_interfaces", "nav_msgs", "geometry_msgs", "std_msgs", "std_srvs",
-           "rosgraph_msgs", "diagnostic_msgs")
+           "rosgraph_msgs", "diagnostic_msgs", "visualization_msgs", "tf2_msgs", "launch",
+           "launch_ros")
     for pkg, other in (("ssmr_control", "ssmr_sim"), ("ssmr_sim", "ssmr_control"),
                        ("ssmr_common", None)):
         for path in (ROOT / pkg).glob("*.py"):
-            if path.name in shells:
+            if path.name in shells or (pkg == "ssmr_common" and path.name.startswith("ros_")):
                 continue
             for node in ast.walk(ast.parse(path.read_text())):
                 names = []
