@@ -40,6 +40,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     # ROS dependencies come from package.xml (rosdep) or the ros-jazzy-* wheels; pip must
     # not resolve them (PyPI's "launch" and friends are unrelated projects).

@@ -30,6 +30,7 @@ from .bagio import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter, qos_di
 DEFAULT_TOPICS = ("odom", "cmd_vel", "goal_pose", "controller_state", "markers", "/tf",
                   "/clock", "/diagnostics")
 POLL_PERIOD = 0.1  # s between graph polls for topics not yet subscribed
+DRAIN_IDLE, DRAIN_LIMIT = 0.1, 2.0  # s: after a stop, take queued messages until this quiet
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -172,6 +173,25 @@ def message_class(msgtype: str):
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
+def drain(executor, bag: BagWriter, idle: float = DRAIN_IDLE, limit: float = DRAIN_LIMIT) -> None:
+    """Take what the readers already hold before the bag is closed.
+
+    The nodes of a run are often stopped by the same signal (the end of a launch, Ctrl-C
+    in a terminal): their last messages are in our readers' queues, not yet written. Spin
+    until nothing new came for ``idle`` s, for at most ``limit`` s (a second signal stops
+    it at once).
+    """
+    end = time.monotonic() + limit
+    count, quiet = bag.message_count, time.monotonic()
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        now = time.monotonic()
+        if bag.message_count != count:
+            count, quiet = bag.message_count, now
+        elif now - quiet >= idle:
+            return
+
+
 def default_output() -> Path:
     return Path(datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
 
@@ -231,6 +251,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.max_duration and time.monotonic() - t0 >= args.max_duration:
                 break
             executor.spin_once(timeout_sec=0.05)
+        drain(executor, bag)
     except KeyboardInterrupt:
         pass
     finally:

@@ -1,0 +1,58 @@
+"""One robot: the simulator and the controller, optionally the recorder, in one namespace.
+
+    ros2 launch ssmr_stabilizer stabilize.launch.py                       # real time, forever
+    ros2 launch ssmr_stabilizer stabilize.launch.py lockstep:=true duration:=10.0 \\
+        config:=paper_gamma8.yaml record:=runs/g8                          # ends by itself
+    ros2 launch ssmr_stabilizer stabilize.launch.py namespace:=robot1 record:=runs/r1
+
+When the simulator ends (``duration`` > 0) the launch shuts down: the controller and the
+recorder are stopped with SIGINT, the bag is finalized, and ``ros2 launch`` exits 0.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+
+from ssmr_tools.launching import Robot, number_list, robot_actions, shutdown_when_all_exit, truthy
+
+ARGUMENTS = (
+    ("config", "minitracker.yaml", "parameter file of both nodes: a path, or the name of one"
+     " in share/ssmr_stabilizer/config (minitracker.yaml: real time, 50 Hz; paper_gamma8.yaml,"
+     " paper_gamma40.yaml: the paper's 2 kHz cases, for lockstep:=true)"),
+    ("namespace", "", "namespace of the nodes and their topics (e.g. robot1)"),
+    ("lockstep", "false", "true: the simulator waits for each command (deterministic, as fast"
+     " as the machine allows); false: real time"),
+    ("duration", "0.0", "sim seconds to run, then the launch ends (0: until Ctrl-C)"),
+    ("record", "", "bag directory to record into with ssmr_record (empty: no recording)"),
+    ("use_sim_time", "false", "the controller (and the recorder) on the simulator's /clock"),
+    ("initial_pose", "", "start pose [X, Y, theta] (empty: from the config)"),
+    ("goal", "", "goal pose [X, Y, theta] (empty: from the config)"),
+    ("base_frame", "", "body frame of odometry and /tf (empty: base_link)"),
+    ("publish_clock", "", "the simulator publishes /clock: true or false (empty: true in the"
+     " root namespace; also true when lockstep, use_sim_time or a sim-time recording needs"
+     " it)"),
+)
+
+
+def _robot(context) -> Robot:
+    arg = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
+    lockstep, use_sim_time = truthy(arg["lockstep"]), truthy(arg["use_sim_time"])
+    clock = arg["publish_clock"].strip()
+    publish_clock = truthy(clock) if clock else (True if lockstep or use_sim_time else None)
+    return Robot(namespace=arg["namespace"], config=arg["config"], lockstep=lockstep,
+                 duration=float(arg["duration"]), record=arg["record"],
+                 use_sim_time=use_sim_time,
+                 initial_pose=number_list(arg["initial_pose"], 3, "initial_pose"),
+                 goal=number_list(arg["goal"], 3, "goal"), base_frame=arg["base_frame"],
+                 publish_clock=publish_clock)
+
+
+def _launch(context):
+    actions, sim = robot_actions(_robot(context))
+    return actions + shutdown_when_all_exit([sim])
+
+
+def generate_launch_description():
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=text)
+         for name, default, text in ARGUMENTS] + [OpaqueFunction(function=_launch)])
