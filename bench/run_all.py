@@ -39,6 +39,8 @@ SCRIPTS = {
     "recorder": ("bench_recorder.py", ["--duration", "10", "--baseline", "--search", "2000",
                                        "4000", "8000", "16000", "--search-duration", "5"]),
     "soak": ("soak.py", ["--minutes", "0.5"]),
+    "realtime": ("bench_realtime.py", ["--seconds", "5"]),
+    "cmd_qos": ("bench_cmd_qos.py", ["--seconds", "10"]),
 }
 
 
@@ -190,6 +192,26 @@ def headlines(name: str, data: dict) -> list[tuple[str, str, str]]:
                          f"{best['ssmr_record']['/odom'] or 0:g}",
                          (f"bare subscriber {bare or 0:g} Hz; " if "bare_subscriber" in best
                           else "") + f"tried {tried} Hz, Odometry + Twist each"))
+    elif name == "realtime":
+        for key, label in (("shipped", "minitracker.yaml 50 Hz"),
+                           ("baseline_paper_2khz", "paper_gamma8.yaml 2 kHz")):
+            r = data[key]
+            rows.append((f"real time {label}: overruns / answered",
+                         f"{100 * r['overrun_fraction']:.1f} % / {100 * r['answered_fraction']:.1f} %",
+                         f"bag {r['bag_odometry']} of {r['odometry']} odometry from stamp"
+                         f" {r['bag_first_stamp_s']:g} s; converged {r['converged']}"))
+        for r in data["sweep"]:
+            rows.append((f"real time at {r['rate_hz']:g} Hz: overruns / answered",
+                         f"{100 * r['overrun_fraction']:.1f} % / {100 * r['answered_fraction']:.1f} %",
+                         f"warning above {data['realtime_max_rate_warning_hz']:g} Hz"))
+    elif name == "cmd_qos":
+        for stall, v in data["simulator_before_to_now"].items():
+            rows.append((f"oldest command the simulator acts on, {stall} stall (ms)",
+                         f"{v['now_ms']:.1f}", f"before: {v['before_ms']:.1f} ms"
+                         f" ({v['ratio']:.2f}x); lifespan {data['sim_now_lifespan_ms']:g} ms"))
+        for key, r in data["runs"].items():
+            rows.append((f"oldest command a depth-10 driver acts on, {key} (ms)",
+                         f"{r['depth10']['oldest_ms']:.1f}", "the reader's depth decides"))
     elif name == "soak":
         rows.append(("soak steps/s, first -> last tenth",
                      f"{data['steps_per_s_first_tenth'] or 0:.0f} -> "

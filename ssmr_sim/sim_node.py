@@ -44,9 +44,10 @@ from .params import SIM_SPEC, SimParams
 from .plant import make_plant
 
 _WARN_PERIOD = 2.0
-#: Odometry rates above this cannot be kept in real time by these Python nodes on 2 cores
-#: (bench/bench_realtime.py measures it): said once at start.
-REALTIME_MAX_RATE = 500.0
+#: Odometry rates above this are not kept in real time by these Python nodes on 2 shared
+#: cores (bench/bench_realtime.py: 250 Hz kept, 500 Hz overran 4 % of its periods, 2 kHz
+#: 58 %): said once at start.
+REALTIME_MAX_RATE = 250.0
 _BEHIND_WINDOW = 1.0  # wall s over which overruns are counted for the "behind" warning
 _BEHIND_FRACTION = 0.05  # warn when more than this fraction of the periods overran
 _WAIT_LIMIT = 30.0  # wall s: the longest a run waits for its readers
@@ -112,9 +113,10 @@ class SimNode(Node):
         if not self.lockstep and rate > REALTIME_MAX_RATE:
             self.get_logger().warning(
                 f"real time at {rate:g} odometry messages per wall second: these Python nodes"
-                f" keep real time up to about {REALTIME_MAX_RATE:g} Hz on 2 cores. For the"
-                " paper's 2 kHz configs use lockstep:=true (or ssmr_experiment); for real"
-                " time use config/minitracker.yaml (50 Hz odometry, the sampled law)")
+                f" keep real time up to about {REALTIME_MAX_RATE:g} Hz on 2 cores, so this run"
+                " will fall behind. For the paper's 2 kHz configs use lockstep:=true (or"
+                " ssmr_experiment); for real time config/minitracker.yaml (50 Hz odometry,"
+                " the sampled law)")
 
     def _make_markers(self) -> None:
         p = self.params.obj
