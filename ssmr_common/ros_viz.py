@@ -125,6 +125,9 @@ class RobotMarkers:
         _set_pose(head, x, y, theta)
         self.add_point(x, y)
         trail.points = list(self._trail)
+        last = self._trail[-1]
+        if (last.x, last.y) != (x, y):  # the trail ends at the robot
+            trail.points.append(Point(x=x, y=y))
         for m in self._markers:
             m.header.stamp = stamp
         self._pub.publish(self._msg)

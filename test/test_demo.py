@@ -30,6 +30,39 @@ def test_recorded_lockstep_run_reports_what_the_run_did(ros_env, tmp_path):
     assert bag_metrics["final_scaled_time"] == pytest.approx(live["final_scaled_time"], abs=6e-4)
     log = (tmp_path / "run" / "record.log").read_text()
     assert "Traceback" not in log
+    # Recorded on sim time (--use-sim-time): the bag spans the run's own 2 s, and every
+    # command is there (the controller keeps them all in lock-step).
+    counts, span = _bag_counts(tmp_path / "run" / "bag")
+    assert span <= 2.0 + 1e-3, span
+    assert counts["/odom"] == counts["/controller_state"] == 4001
+    assert counts["/cmd_vel"] >= 4001 and counts["/clock"] == 4001
+
+
+def _bag_counts(bag):
+    """(messages per topic, last log time in s) of a bag."""
+    from collections import Counter
+
+    from rosbags.highlevel import AnyReader
+
+    counts, last = Counter(), 0
+    with AnyReader([bag]) as r:
+        for conn, t, _ in r.messages():
+            counts[conn.topic] += 1
+            last = max(last, t)
+    return counts, last * 1e-9
+
+
+def test_realtime_demo_settles_and_records_from_the_first_message(ros_env, tmp_path):
+    """`ssmr_demo --realtime`: minitracker.yaml (50 Hz) for 20 s on the wall clock."""
+    out = tmp_path / "rt"
+    assert demo_main(["--realtime", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["duration"] == pytest.approx(20.0) and m["samples"] == 1001
+    counts, _ = _bag_counts(out / "bag")
+    assert counts["/odom"] == 1001  # from the first message, t = 0, to the last
+    from ssmr_tools.metrics import converged
+
+    assert converged(m, 0.05), m
 
 
 def test_demo_refuses_bad_parameters(ros_env, tmp_path, capsys):

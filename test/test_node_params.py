@@ -161,3 +161,29 @@ def test_command_line_help_and_errors(ros_env, tmp_path, module):
         assert r.returncode == 2, (args, r.stderr)
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and needle in lines[0] and "error:" in lines[0], (args, lines)
+
+
+def test_clock_only_from_the_root_namespace_unless_asked(ctx):
+    """Two simulators in two namespaces must not both drive the global /clock."""
+    cases = [("/", (), True), ("/robot1", (), False), ("/robot1", [("publish_clock", True)], True),
+             ("/", [("publish_clock", False)], False)]
+    for ns, overrides, publishes in cases:
+        node = SimNode(context=ctx, namespace=ns,
+                       parameter_overrides=[Parameter(k, value=v) for k, v in overrides])
+        try:
+            assert (node.clock_pub is not None) == publishes, (ns, overrides)
+        finally:
+            node.destroy_node()
+
+
+def test_diagnostics_status_names_the_namespace(ctx):
+    import types
+
+    node = ControllerNode(context=ctx, namespace="/robot1")
+    sent = []
+    node.diag_pub = types.SimpleNamespace(publish=sent.append)  # what it would publish
+    try:
+        node._publish_diagnostics()
+        assert sent[0].status[0].name == "robot1/ssmr_controller: stabilizer"
+    finally:
+        node.destroy_node()

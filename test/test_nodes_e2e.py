@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+from visualization_msgs.msg import MarkerArray
 
 from ssmr_control.params import ControllerParams
 from ssmr_tools.metrics import RunData, compute_metrics, converged
@@ -29,7 +30,7 @@ def odom_arrays(msgs):
 
 
 def run_lockstep(env, tmp_path, duration, *extra):
-    cap = Capture({"odom": Odometry, "cmd_vel": Twist})
+    cap = Capture({"odom": Odometry, "cmd_vel": Twist, "markers": MarkerArray})
     # odom_timeout is wall clock: a lock-step stall behind a slow reader is no fault.
     ctrl = start("ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG,
                  "-p", "odom_timeout:=10.0",
@@ -86,6 +87,43 @@ def test_lockstep_gamma8_converges_over_dds(ros_env, tmp_path):
 
     off = simulate(*load_params([CONFIG]), 10.0, 2000.0).metrics
     assert m["final_position_error"] == pytest.approx(off["final_position_error"], abs=1e-9)
+    check_markers(msgs, od, tmp_path)
+
+
+def check_markers(msgs, od, tmp_path):
+    """The simulator's markers sit at the odometry of their stamp; the controller's at the goal."""
+    by_stamp = {round(t, 6): row for t, *row in od.tolist()}
+    robot = [a for a in msgs["markers"] if a.markers[0].ns == "footprint"]
+    goal = [a for a in msgs["markers"] if a.markers[0].ns == "goal"]
+    assert len(robot) == 101  # marker_rate 10 Hz of sim time, 10 s, from t = 0
+    for arr in robot:
+        fp, head, trail = arr.markers
+        assert (head.ns, trail.ns) == ("heading", "trail")
+        st = fp.header.stamp
+        X, Y, theta = by_stamp[round(st.sec + 1e-9 * st.nanosec, 6)][:3]
+        assert (fp.pose.position.x, fp.pose.position.y) == (X, Y)
+        assert 2 * math.atan2(fp.pose.orientation.z, fp.pose.orientation.w) == \
+            pytest.approx(theta, abs=1e-9) or abs(theta) > math.pi
+        assert fp.header.frame_id == trail.header.frame_id == "odom"
+        assert (trail.points[-1].x, trail.points[-1].y) == (X, Y)
+    # the footprint: the wheels' rectangle, 2 (a + r) by 2 c (paper_gamma8: the defaults)
+    xs = [q.x for q in robot[0].markers[0].points]
+    ys = [q.y for q in robot[0].markers[0].points]
+    assert max(xs) - min(xs) == pytest.approx(2 * (0.039 + 0.025))
+    assert max(ys) - min(ys) == pytest.approx(2 * 0.065)
+    trail = robot[-1].markers[2].points
+    steps = [math.hypot(b.x - a.x, b.y - a.y) for a, b in zip(trail, trail[1:])]
+    assert len(trail) > 100 and min(steps[:-1]) >= 0.01 - 1e-12  # the last: to the robot
+    assert goal, "no goal marker from the controller"
+    arrow, disc = goal[-1].markers
+    assert (arrow.pose.position.x, arrow.pose.position.y) == (0.0, 0.0)
+    assert disc.ns == "goal_bound" and disc.scale.x == pytest.approx(2 * 0.0716, abs=1e-4)
+    # /tf: published when tf2_msgs is there, else said once
+    log = (tmp_path / "sim.log").read_text()
+    try:
+        import tf2_msgs  # noqa: F401
+    except ImportError:
+        assert log.count("tf2_msgs is not installed") == 1, log
 
 
 def test_two_lockstep_runs_are_identical(ros_env, tmp_path):

@@ -23,13 +23,14 @@ def test_package_xml_declares_every_ros_dependency():
     deps = {e.text for e in root if e.tag in ("exec_depend", "depend")}
     # Every ROS package imported by the code must be a run dependency.
     imported = set()
-    for path in ROOT.glob("ssmr_*/*.py"):
+    for path in [*ROOT.glob("ssmr_*/*.py"), *ROOT.glob("launch/*.py")]:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 imported.add(node.module.split(".")[0])
             elif isinstance(node, ast.Import):
                 imported.update(a.name.split(".")[0] for a in node.names)
-    ros = {m for m in imported if m.endswith(("_msgs", "_srvs", "_interfaces")) or m == "rclpy"}
+    ros = {m for m in imported if m.endswith(("_msgs", "_srvs", "_interfaces"))
+           or m in ("rclpy", "launch", "launch_ros")}
     ros -= {"rcl_interfaces"}  # part of rclpy's own dependencies
     assert ros, "no ROS imports found: the scan is broken"
     assert ros <= deps, f"missing in package.xml: {sorted(ros - deps)}"
@@ -79,6 +80,8 @@ def test_colcon_build_and_ament_index(colcon_ws):
     share = prefix / "share" / "ssmr_stabilizer"
     assert (share / "package.xml").exists()
     assert (share / "config" / "paper_gamma8.yaml").exists()
+    for name in ("stabilize.launch.py", "two_robots.launch.py"):  # what `ros2 launch` finds
+        assert (share / "launch" / name).exists(), name
 
 
 def test_installed_executable_runs_from_the_install_space(colcon_ws):
