@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo experiment test lint bench compiled clean
+.PHONY: venv demo experiment test test-cli lint bench compiled clean
 
 venv: $(STAMP)
 
@@ -30,6 +30,10 @@ experiment: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test
+
+# Only the tests with the real ROS 2 CLI (SSMR_ROS2CLI=PREFIX, or ros2 on PATH; README)
+test-cli: $(STAMP)
+	$(BIN)/python -m pytest -q -rs test/test_ros2cli.py
 
 # The same package with the cores compiled by mypyc, in build/mypyc/ (the source tree and
 # the venv's editable install stay plain Python). Use it with PYTHONPATH=build/mypyc.

@@ -276,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
                              "loadavg_at_start": list(os.getloadavg())}}
     base = DOMAINS[os.getpid() % (len(DOMAINS) - 3)]
     record = (ROOT / "ssmr_tools" / "recorder.py").exists()
-    ctrl = ["-m", "ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG]
+    ctrl = ["-m", "ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG,
+            "-p", "lockstep:=true"]  # lock-step runs: cmd_vel keeps every command
     with tempfile.TemporaryDirectory(prefix="bench_memory_") as tmpd:
         tmp = Path(tmpd)
         if args.duration > 0:

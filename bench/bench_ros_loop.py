@@ -80,8 +80,8 @@ def realtime(answerer: list[str], rate: float, seconds: float, domain: int, tmp:
 
 def lockstep_ours(domain: int, tmp: Path, duration: float = 10.0) -> dict:
     env = _env(domain)
-    ctrl = _start(["-m", "ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG],
-                  env, tmp / "ctrl.log")
+    ctrl = _start(["-m", "ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG,
+                   "-p", "lockstep:=true"], env, tmp / "ctrl.log")
     try:
         t0 = time.perf_counter()
         sim = subprocess.run([PY, "-m", "ssmr_sim.sim_node", "--ros-args", "--params-file",

@@ -64,7 +64,7 @@ def main() -> int:
     spin.start()
     duration = args.minutes * 60.0
     ctrl = subprocess.Popen([sys.executable, "-m", "ssmr_control.controller_node", "--ros-args",
-                             "--params-file", CONFIG], env=env, cwd=ROOT,
+                             "--params-file", CONFIG, "-p", "lockstep:=true"], env=env, cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     sim = subprocess.Popen([sys.executable, "-m", "ssmr_sim.sim_node", "--ros-args",
