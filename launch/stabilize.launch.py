@@ -36,9 +36,12 @@ ARGUMENTS = (
 
 def _robot(context) -> Robot:
     arg = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
-    lockstep, use_sim_time = truthy(arg["lockstep"]), truthy(arg["use_sim_time"])
+    lockstep = truthy(arg["lockstep"], "lockstep")
+    use_sim_time = truthy(arg["use_sim_time"], "use_sim_time")
     clock = arg["publish_clock"].strip()
-    publish_clock = truthy(clock) if clock else (True if lockstep or use_sim_time else None)
+    # One robot may drive /clock; it must when something runs on it.
+    publish_clock = (truthy(clock, "publish_clock") if clock
+                     else (True if lockstep or use_sim_time else None))
     return Robot(namespace=arg["namespace"], config=arg["config"], lockstep=lockstep,
                  duration=float(arg["duration"]), record=arg["record"],
                  use_sim_time=use_sim_time,

@@ -33,7 +33,8 @@ def _launch(context):
     actions, sims = [], []
     for k, name in enumerate(("robot1", "robot2")):
         # The config's start (0, 1, 0) and goal (0, 0, 0), moved by k * spacing.
-        robot = Robot(namespace=name, config=arg["config"], lockstep=truthy(arg["lockstep"]),
+        robot = Robot(namespace=name, config=arg["config"],
+                      lockstep=truthy(arg["lockstep"], "lockstep"),
                       duration=float(arg["duration"]),
                       record=f"{arg['record'].rstrip('/')}/{name}" if arg["record"] else "",
                       initial_pose=[k * dx, 1.0, 0.0], goal=[k * dx, 0.0, 0.0],

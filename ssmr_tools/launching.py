@@ -24,13 +24,13 @@ RECORDER_WAIT = 30.0  # s: start the simulator anyway after this long (and say w
 LOCKSTEP_ODOM_TIMEOUT = 10.0  # s (wall): a recorder may hold a lock-step run back
 
 
-def truthy(text: str) -> bool:
+def truthy(text: str, name: str = "argument") -> bool:
     t = text.strip().lower()
     if t in ("true", "1", "yes", "on"):
         return True
     if t in ("false", "0", "no", "off", ""):
         return False
-    raise ValueError(f"expected true or false, got {text!r}")
+    raise ValueError(f"{name}: expected true or false, got {text!r}")
 
 
 def config_path(value: str) -> str:
