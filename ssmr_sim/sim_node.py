@@ -45,8 +45,8 @@ from .plant import make_plant
 
 _WARN_PERIOD = 2.0
 #: Odometry rates above this are not kept in real time by these Python nodes on 2 shared
-#: cores (bench/bench_realtime.py: 250 Hz kept, 500 Hz overran 4 % of its periods, 2 kHz
-#: 58 %): said once at start.
+#: cores (bench/bench_realtime.py, two runs: 250 Hz late in 0-0.4 % of the periods, 500 Hz
+#: 2.5-4 %, 2 kHz 21-58 %): said once at start.
 REALTIME_MAX_RATE = 250.0
 _BEHIND_WINDOW = 1.0  # wall s over which overruns are counted for the "behind" warning
 _BEHIND_FRACTION = 0.05  # warn when more than this fraction of the periods overran
