@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo experiment test lint bench clean
+.PHONY: venv demo experiment test test-cli lint bench clean
 
 venv: $(STAMP)
 
@@ -30,6 +30,10 @@ experiment: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test
+
+# Only the tests with the real ROS 2 CLI (SSMR_ROS2CLI=PREFIX, or ros2 on PATH; README)
+test-cli: $(STAMP)
+	$(BIN)/python -m pytest -q -rs test/test_ros2cli.py
 
 # Every benchmark with modest durations; tables printed, JSON in bench/results/.
 bench: $(STAMP)

@@ -1,8 +1,9 @@
 # The real MiniTracker 4WD (m = 1 kg, a = b = 0.039 m): a small robot, well under 1 m/s, behind a
 # real motor driver (docs/robot_model.md gives the reasons for each value). Start (0, 1, 0), goal
 # at the origin as in Section IV; a run settles in about 12 s at these speeds.
-# Used unchanged by `ros2 run ... --ros-args --params-file` and by `ssmr_experiment --params`.
-ssmr_controller:
+# Used unchanged by `ros2 run/launch ... --params-file` (keys /**/NODE: any namespace) and by
+# `ssmr_experiment --params`.
+/**/ssmr_controller:
   ros__parameters:
     goal: [0.0, 0.0, 0.0]        # [X, Y, theta] in odom (m, m, rad)
     gamma: 8.0                   # Gamma (18) <= g mean(mu) = 8.83 (16); not binding below v_max omega_max
@@ -24,7 +25,7 @@ ssmr_controller:
     initial_rotation_tolerance: 0.064
     goal_tolerance: [0.005, 0.005]
     reengage_tolerance: [0.043, 0.05]
-ssmr_sim:
+/**/ssmr_sim:
   ros__parameters:
     initial_pose: [0.0, 1.0, 0.0]
     a: 0.039

@@ -82,7 +82,11 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
 
 def load_params(paths: list[str], overrides: dict[str, Any] | None = None):
     """(ControllerParams, SimParams) from ROS parameter files, plus overrides keyed
-    ``NODE.NAME`` or ``NODE.NAME[i]`` (one element of a list; see :mod:`.runparams`)."""
+    ``NODE.NAME`` or ``NODE.NAME[i]`` (one element of a list; see :mod:`.runparams`).
+
+    The files are read as the nodes read them: ``/**/ssmr_controller``, ``ssmr_controller``
+    and ``/**`` sections (a name in a ``/**`` section that is not ours belongs to the other
+    node)."""
     return BaseParams.load(paths).build(overrides)
 
 

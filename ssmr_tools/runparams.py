@@ -118,7 +118,8 @@ class BaseParams:
 
     @classmethod
     def load(cls, paths: list[str | Path]) -> BaseParams:
-        return cls(load_node_params(paths, CONTROLLER), load_node_params(paths, SIM))
+        return cls(load_node_params(paths, CONTROLLER, known=CONTROLLER_SPEC.params),
+                   load_node_params(paths, SIM, known=SIM_SPEC.params))
 
     def merged(self, overrides: Mapping[Key | str, Any] | None = None
                ) -> tuple[dict[str, Any], dict[str, Any]]:
