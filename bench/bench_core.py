@@ -55,16 +55,18 @@ from ssmr_control.params import ControllerParams  # noqa: E402
 from ssmr_control.stabilizer import Stabilizer  # noqa: E402
 from ssmr_sim.driver import RobotDriver  # noqa: E402
 from ssmr_sim.plant import make_plant  # noqa: E402
+from ssmr_tools import closed_loop  # noqa: E402
 from ssmr_tools.experiment import load_params, simulate  # noqa: E402
 
 CONFIG = ROOT / "config" / "paper_gamma8.yaml"
 MINITRACKER = ROOT / "config" / "minitracker.yaml"
 RATE = 2000.0  # the paper's control rate (Hz)
 
-# Targets of issue 7.
+# Targets of issues 7 and 12.
 TARGET_SPEEDUP = 5.0  # core at least this many times faster than the numpy baseline
 TARGET_STEP_US = 10.0  # core step below this (us), CPython
-TARGET_REALTIME = 100.0  # offline closed loop at least this multiple of real time
+TARGET_REALTIME = 2000.0  # offline closed loop, paper scenario: this multiple of real time
+TARGET_REALTIME_MINI = 1000.0  # the same, minitracker.yaml (sampled law, dynamic, driver)
 
 
 # -- the baseline: the continuous law written the obvious way with numpy ---------------------
@@ -340,22 +342,40 @@ def bench_plants(sim, cmds, repeats) -> dict:
 
 # -- 3. offline closed loop -------------------------------------------------------------------
 def bench_closed_loop(ctrl, sim, duration, repeats) -> dict:
+    """The closed loop, compiled (``closed_loop.run_law``, what ``simulate()`` runs for the
+    stabilizer) against the plain-Python object loop (``closed_loop.run_objects``), same run,
+    same rows (checked). Metrics are not timed (``simulate()`` adds them)."""
+    mc, ms = load_params([str(MINITRACKER)])
     cases = {
-        "paper_gamma8_continuous": (ctrl, sim),
-        "paper_gamma8_sampled": (ctrl.replace(discretization="sampled"), sim),
-        "paper_gamma8_dynamic": (ctrl, dataclasses.replace(sim, model="dynamic")),
+        "paper_gamma8_continuous": (ctrl, sim, duration, RATE),
+        "paper_gamma8_sampled": (ctrl.replace(discretization="sampled"), sim, duration, RATE),
+        "paper_gamma8_dynamic": (ctrl, dataclasses.replace(sim, model="dynamic"), duration,
+                                 RATE),
+        "minitracker_20s": (mc, ms, 20.0, ms.odom_rate),
     }
-    res = {"duration_s": duration, "control_rate_hz": RATE, "step_rate_hz": sim.step_rate}
-    for name, (c, s) in cases.items():
-        try:
-            t = timed(lambda c=c, s=s: simulate(c, s, duration, RATE), repeats)
-        except (ImportError, TypeError, ValueError) as exc:
-            res[name] = {"skipped": f"{type(exc).__name__}: {exc}"}
-            continue
-        st = stats(t)
-        res[name] = {"s": st, "realtime_multiple": duration / st["cpu_median"],
-                     "realtime_multiple_wall": duration / st["wall_median"],
-                     "us_per_control_period": st["cpu_median"] * 1e6 / (duration * RATE)}
+    res: dict = {"path": jit.describe(), "control_rate_hz": RATE,
+                 "step_rate_hz": sim.step_rate,
+                 # Issue 12's side-by-side figures, not measured here: a C loop of the paper
+                 # scenario (gcc -O2) 2.07 ms, numba of the same loop 2.23 ms, one core.
+                 "c_reference_ms": 2.07, "c_reference_realtime_multiple": 4830.0}
+    for name, (c, s, dur, rate) in cases.items():
+        n = int(round(dur * rate))
+        fast = closed_loop.run_law(c, s, n, rate)  # compiled or loaded from the cache
+        plain = closed_loop.run_objects(c, s, n, rate)
+        same = bool(np.array_equal(fast.view(np.int64), plain.view(np.int64)))
+        tf = stats(timed(lambda c=c, s=s, n=n, r=rate: closed_loop.run_law(c, s, n, r),
+                         repeats))
+        tp = stats(timed(lambda c=c, s=s, n=n, r=rate: closed_loop.run_objects(c, s, n, r),
+                         max(3, repeats // 2)))
+        res[name] = {"duration_s": dur, "rate_hz": rate, "bit_identical": same,
+                     "compiled_s": tf, "plain_s": tp,
+                     "realtime_multiple": dur / tf["cpu_median"],
+                     "plain_realtime_multiple": dur / tp["cpu_median"],
+                     "speedup": tp["cpu_median"] / tf["cpu_median"],
+                     "us_per_control_period": tf["cpu_median"] * 1e6 / n}
+    res["paper_vs_c_reference"] = (1e3 * res["paper_gamma8_continuous"]["compiled_s"]
+                                   ["cpu_median"] / res["c_reference_ms"])
+    res["compile"] = compile_costs("closed_loop")
     return res
 
 
@@ -388,15 +408,32 @@ def mark():
 if os.environ.get("SSMR_NUMBA") != "0":
     import numba
 mark()
-from ssmr_sim import batch
-from ssmr_sim.params import SimParams
-mark()
-sim = SimParams(model="dynamic", cmd_delay=0.02, odom_rate=50.0, odom_noise_position=0.001)
-batch.open_loop(sim, [[0.2, 1.0]] * 50)
-mark()
-batch.open_loop(sim, [[0.2, 1.0]] * 50)
-mark()
-st = getattr(batch.run_driver, "stats", None)
+if os.environ["WORKLOAD"] == "closed_loop":
+    from ssmr_control.params import ControllerParams
+    from ssmr_sim.params import SimParams
+    from ssmr_tools import closed_loop
+    mark()
+    ctrl = ControllerParams(discretization="sampled", psi0_from_error=True, z3_deadband=0.005,
+                            goal_tolerance=(0.005, 0.005), reengage_tolerance=(0.03, 0.05),
+                            initial_rotation_tolerance=0.1, v_max=0.3, omega_max=3.0)
+    sim = SimParams(model="dynamic", cmd_delay=0.02, odom_rate=50.0, odom_noise_position=0.001,
+                    initial_pose=(0.0, 1.0, 0.0))
+    closed_loop.run_law(ctrl, sim, 50)
+    mark()
+    closed_loop.run_law(ctrl, sim, 50)
+    mark()
+    fn = closed_loop._compiled["run_law"]
+else:
+    from ssmr_sim import batch
+    from ssmr_sim.params import SimParams
+    mark()
+    sim = SimParams(model="dynamic", cmd_delay=0.02, odom_rate=50.0, odom_noise_position=0.001)
+    batch.open_loop(sim, [[0.2, 1.0]] * 50)
+    mark()
+    batch.open_loop(sim, [[0.2, 1.0]] * 50)
+    mark()
+    fn = batch.run_driver
+st = getattr(fn, "stats", None)
 out = {"cache_hits": sum(st.cache_hits.values()) if st else 0,
        "cache_misses": sum(st.cache_misses.values()) if st else 0}
 for i, k in enumerate(("import_numba", "import_batch", "first_call", "second_call")):
@@ -415,12 +452,13 @@ def _compile_child(env: dict) -> dict:
     return json.loads(r.stdout)
 
 
-def compile_costs(warm_runs: int = 3) -> dict:
-    """Start-up of ``run_driver`` in fresh processes: pure Python, numba with an empty cache
-    (cold: it compiles and writes the cache), then with that cache (warm, median)."""
-    res = {"pure_python": _compile_child({"SSMR_NUMBA": "0"})}
+def compile_costs(workload: str = "driver", warm_runs: int = 3) -> dict:
+    """Start-up of ``run_driver`` (``workload`` 'driver') or of the closed loop ``run_law``
+    ('closed_loop') in fresh processes: pure Python, numba with an empty cache (cold: it
+    compiles and writes the cache), then with that cache (warm, median)."""
+    res = {"pure_python": _compile_child({"SSMR_NUMBA": "0", "WORKLOAD": workload})}
     with tempfile.TemporaryDirectory() as d:
-        env = {"SSMR_NUMBA_CACHE_DIR": d}
+        env = {"SSMR_NUMBA_CACHE_DIR": d, "WORKLOAD": workload}
         res["cold"] = _compile_child(env)
         warm = [_compile_child(env) for _ in range(warm_runs)]
         res["warm"] = {k: statistics.median(w[k] for w in warm) for k in warm[0]}
@@ -542,6 +580,9 @@ def main(argv: list[str] | None = None) -> int:
         "closed_loop_realtime_multiple": [
             res["closed_loop"]["paper_gamma8_continuous"]["realtime_multiple"], TARGET_REALTIME,
             ">="],
+        "closed_loop_minitracker_realtime_multiple": [
+            res["closed_loop"]["minitracker_20s"]["realtime_multiple"], TARGET_REALTIME_MINI,
+            ">="],
     }
     res["targets"] = {k: {"value": v, "target": t, "op": op,
                           "met": v >= t if op == ">=" else v < t}
@@ -599,18 +640,24 @@ def show(res: dict) -> None:
               f"{e['steps_per_s']:11.0f}"
               f"{e['ratio_to_coulomb_exact']:9.2f}")
     cl = res["closed_loop"]
-    print(f"\n3. offline closed loop simulate(), {cl['duration_s']:g} s at 2 kHz control, "
-          f"{cl['step_rate_hz']:g} Hz plant")
-    print(f"   {'':26}{'cpu s':>8}{'cpu min':>8}{'wall s':>8}{'x real time':>13}"
-          f"{'(wall)':>8}{'us/period':>11}")
-    for name in ("paper_gamma8_continuous", "paper_gamma8_sampled", "paper_gamma8_dynamic"):
+    print(f"\n3. offline closed loop ({cl['path']}): compiled run_law against the plain-Python"
+          " object loop, same rows")
+    print(f"   {'':26}{'compiled ms':>12}{'x real time':>13}{'plain ms':>10}{'x real time':>13}"
+          f"{'speed-up':>10}{'identical':>11}")
+    for name in ("paper_gamma8_continuous", "paper_gamma8_sampled", "paper_gamma8_dynamic",
+                 "minitracker_20s"):
         e = cl[name]
-        if "skipped" in e:
-            print(f"   {name:26} skipped: {e['skipped']}")
-            continue
-        print(f"   {name:26}{e['s']['cpu_median']:8.3f}{e['s']['cpu_min']:8.3f}"
-              f"{e['s']['wall_median']:8.3f}{e['realtime_multiple']:13.1f}"
-              f"{e['realtime_multiple_wall']:8.1f}{e['us_per_control_period']:11.1f}")
+        print(f"   {name:26}{1e3 * e['compiled_s']['cpu_median']:12.2f}"
+              f"{e['realtime_multiple']:13.0f}{1e3 * e['plain_s']['cpu_median']:10.1f}"
+              f"{e['plain_realtime_multiple']:13.1f}{e['speedup']:9.1f}x"
+              f"{str(e['bit_identical']):>11}")
+    print(f"   C-speed reference (issue 12, not measured here): {cl['c_reference_ms']:g} ms for"
+          f" the paper scenario ({cl['c_reference_realtime_multiple']:g}x real time); compiled"
+          f" here: {cl['paper_vs_c_reference']:.2f}x that time")
+    cc = cl["compile"]
+    print("   start-up of the closed loop in a fresh process, CPU s: "
+          + "; ".join(f"{k} {cc[k]['start_cpu_s']:.2f} (first call {cc[k]['first_call_cpu_s']:.2f})"
+                      for k in ("pure_python", "cold", "warm")))
     show_compiled(res["compiled"])
     print("\ntargets:")
     for k, t in res["targets"].items():

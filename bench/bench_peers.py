@@ -127,6 +127,23 @@ def one(task: tuple) -> dict[str, Any]:
     return row
 
 
+#: Leave-one-out variants of the stabilizer (``--ablation``): what each change buys.
+ABLATION = {
+    "minitracker.yaml (all on)": {},
+    "without the goal hold": {"ssmr_controller.goal_tolerance": [0.0, 0.0],
+                              "ssmr_controller.reengage_tolerance": [0.0, 0.0]},
+    "without the z3 dead band": {"ssmr_controller.z3_deadband": 0.0},
+    "without the initial rotation": {"ssmr_controller.initial_rotation_tolerance": 0.0},
+    "without the fitted oscillator (xi0, psi0 of the paper)": {
+        "ssmr_controller.psi0_from_error": False,
+        "ssmr_controller.psi0": [math.pi / 2, 2.0]},
+    "the paper's scaling eta/s instead of eta/sqrt(s)": {"ssmr_controller.scaling": "paper"},
+    "the paper's gains and schedule (k1, alpha, eps, z3 cap 10)": {
+        "ssmr_controller.k1": 5.0, "ssmr_controller.alpha": [2.0, 2.0],
+        "ssmr_controller.epsilon": [0.05, 0.05, 0.05], "ssmr_controller.z3_bandwidth": 10.0},
+}
+
+
 def criteria(stab: dict, tdt: dict, gamma: float) -> dict[str, bool]:
     """Issue 10's bar for one stabilizer run against turn-drive-turn's same scenario."""
     st, tt = stab["settle_time"], tdt["settle_time"]
@@ -169,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="time of the sideways push in the push runs (s); 0 = no push runs")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.NAME=VALUE",
                     help="override a parameter of minitracker.yaml for every run")
+    ap.add_argument("--ablation", action="store_true",
+                    help="also run the stabilizer without each of its changes (minitracker)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     import yaml
@@ -240,13 +259,47 @@ def main(argv: list[str] | None = None) -> int:
         if failures:
             print("\nminitracker runs that miss a criterion:", "; ".join(failures[:40]))
 
+    ablation: dict[str, dict[str, Any]] = {}
+    if args.ablation and "turn-drive-turn" in args.controllers:
+        tdt = {(r["start"], r["seed"]): r for r in runs
+               if r["condition"] == "minitracker" and r["controller"] == "turn-drive-turn"}
+        with ProcessPoolExecutor(args.workers) as ex:
+            for label, change in ABLATION.items():
+                ts = [("stabilizer", "minitracker", s, seed, None, {**overrides, **change})
+                      for s in args.starts for seed in range(args.seeds)]
+                rs = list(ex.map(one, ts, chunksize=4))
+                tally = {name: 0 for name in criteria(rs[0], tdt[(rs[0]["start"], 0)], gamma)}
+                every = 0
+                for r in rs:
+                    c = criteria(r, tdt[(r["start"], r["seed"])], gamma)
+                    for name, ok in c.items():
+                        tally[name] += ok
+                    every += all(v for k, v in c.items() if k != "settle<=1.25x+0.5s")
+                ratio = [r["settle_time"] / max(tdt[(r["start"], r["seed"])]["settle_time"], 0.1)
+                         for r in rs if r["settle_time"] is not None]
+                ablation[label] = {"runs": len(rs), "all_criteria": every, **tally,
+                                   "median_settle_ratio_to_tdt": (statistics.median(ratio)
+                                                                  if ratio else None),
+                                   "median_path_m": med(rs, "path_length"),
+                                   "median_final_mm": 1e3 * med(rs, "final_position_error")}
+        print(f"\n## what each change buys: the stabilizer without it, minitracker,"
+              f" {args.seeds} seeds x {len(args.starts)} starts\n")
+        print("| variant | every criterion | converged | settle <= 1.25x TDT | at rest |"
+              " within 1 cm, 0.01 rad | path <= 1.5x TDT + 5 cm | median settle / TDT's |")
+        print("|---|---|---|---|---|---|---|---|")
+        for label, a in ablation.items():
+            print(f"| {label} | {a['all_criteria']}/{a['runs']} | {a['converged']} |"
+                  f" {a['settle<=1.25x']} | {a['at rest']} | {a['within 1 cm, 0.01 rad']} |"
+                  f" {a['path<=1.5x+5cm']} | {fmt(a['median_settle_ratio_to_tdt'])} |")
+
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "command": "bench/bench_peers.py " + " ".join(argv if argv is not None
                                                          else sys.argv[1:]),
             "seeds": args.seeds, "wall_s": wall, "starts": STARTS, "judge": JUDGE,
-            "verdicts": verdicts, "failures": failures, "runs": rows}, indent=1) + "\n")
+            "verdicts": verdicts, "failures": failures, "ablation": ablation, "runs": rows},
+            indent=1) + "\n")
     return 0
 
 

@@ -47,13 +47,13 @@ from ssmr_common.ros_shutdown import POLL, init_ros
 from ssmr_common.ros_viz import goal_markers
 
 from .params import CONTROLLER_SPEC, ControllerParams
-from .stabilizer import Stabilizer
+from .stabilizer import MODE_NAMES, Stabilizer
 
 #: Elements of ``controller_state.data``, in order (also in ``layout.dim[0].label``).
 STATE_FIELDS = (
     "v_x", "omega", "v_x_nominal", "omega_nominal", "s", "kappa", "x1", "x2", "x3",
     "z1", "z2", "z3", "psi1", "psi2", "xi1", "xi2", "u_omega", "tau_s", "theta_err",
-    "x_icr", "saturated", "period",
+    "x_icr", "saturated", "period", "mode",
 )
 _QUAT_TOL = 1e-2  # |q| within 1 +- this; float32 drivers are not exactly unit
 _WARN_PERIOD = 2.0  # s between repeated warnings of one kind
@@ -241,7 +241,7 @@ class ControllerNode(Node):
             out.v_x, out.omega, out.v_x_nominal, out.omega_nominal, out.s, out.kappa,
             out.x1, out.x2, out.x3, out.z1, out.z2, out.z3, out.psi1, out.psi2, out.xi1,
             out.xi2, out.u_omega, out.tau_s, out.theta_err, x_icr,
-            1.0 if out.kappa < 1.0 else 0.0, self._period_est,
+            1.0 if out.kappa < 1.0 else 0.0, self._period_est, float(out.mode),
         ]
         self.state_pub.publish(self._state)
 
@@ -292,14 +292,15 @@ class ControllerNode(Node):
         elif not self.enabled:
             level, text = DiagnosticStatus.OK, "disabled"
         else:
-            level, text = DiagnosticStatus.OK, "controlling"
+            level, text = DiagnosticStatus.OK, MODE_NAMES[self.stab.mode]
         out = self.stab.out
         status = DiagnosticStatus(
             level=level, name=f"{self.get_fully_qualified_name().lstrip('/')}: stabilizer",
             message=text,
             hardware_id=self.get_namespace(),
             values=[KeyValue(key=k, value=f"{v:.6g}" if isinstance(v, float) else str(v))
-                    for k, v in (("samples", self.samples),
+                    for k, v in (("mode", MODE_NAMES[self.stab.mode]),
+                                 ("samples", self.samples),
                                  ("saturated_samples", self.saturated_samples),
                                  ("rejected_odometry", self.rejected),
                                  ("kappa", out.kappa), ("tau_s", out.tau_s), ("z3", out.z3),

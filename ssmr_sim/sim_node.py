@@ -25,7 +25,7 @@ import sys
 import time
 
 import rclpy
-from geometry_msgs.msg import Twist, TwistStamped
+from geometry_msgs.msg import Twist, TwistStamped, Vector3
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -93,6 +93,8 @@ class SimNode(Node):
         self._cmd_sub = None
         self._subscribe_cmd()
         self.create_service(Trigger, "~/reset", self._on_reset)
+        # A shove: the robot moved by (x, y) m in its body frame, now (tests, demos).
+        self.create_subscription(Vector3, "~/push", self._on_push, 10)
         self._tf = (TfPublisher(self, v["odom_frame"], v["base_frame"]) if v["publish_tf"]
                     else None)
         self._markers: RobotMarkers | None = None
@@ -290,6 +292,15 @@ class SimNode(Node):
         self._set_cmd(v_x, omega)
         self._cmd_time = self.t_sim
         self.commands += 1
+
+    def _on_push(self, msg: Vector3) -> None:
+        if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
+            self._warn("push", f"push ({msg.x}, {msg.y}) is not finite: ignored")
+            return
+        self.driver.push(msg.x, msg.y)
+        st = self.driver.state
+        self.get_logger().info(f"pushed by ({msg.x:g}, {msg.y:g}) m in the body frame: now at"
+                               f" ({st.X:.3f}, {st.Y:.3f})")
 
     def _on_reset(self, req, resp):
         self.driver.reset(*self.params.obj.initial_pose)

@@ -1,4 +1,9 @@
-"""The stabilizer under a real driver's conditions (config/minitracker.yaml).
+"""The sampled-data law under a real driver's conditions (config/minitracker.yaml's robot).
+
+The controller here is the law with the paper's settings and none of the extensions (what
+minitracker.yaml set before them: ``PAPER_SETTINGS``), so that what the z3 cap does is seen
+alone; the extensions and the shipped settings are measured by ``bench/bench_peers.py``
+and tested in test_closed_loop.py.
 
 Conditions: the dynamic plant (5)-(7) behind the PI wheel velocity loop, 50 Hz odometry
 (the controller runs on each message), a 20 ms command delay, small Gaussian odometry noise
@@ -40,8 +45,20 @@ WINDOW = 5.0  # s: the ultimate bounds are judged over the end of the run
 SETTLE = 15.0  # s: the relaxed horizon (see the module docstring)
 
 
+#: The controller minitracker.yaml had before the extensions (issue 10): the paper's gains.
+PAPER_SETTINGS = {
+    "ssmr_controller.k1": 5.0, "ssmr_controller.epsilon": [0.05, 0.05, 0.05],
+    "ssmr_controller.psi0": [1.5707963267948966, 2.0], "ssmr_controller.alpha": [2.0, 2.0],
+    "ssmr_controller.scaling": "paper", "ssmr_controller.z3_bandwidth": 10.0,
+    "ssmr_controller.psi0_from_error": False, "ssmr_controller.z3_deadband": 0.0,
+    "ssmr_controller.initial_rotation_tolerance": 0.0,
+    "ssmr_controller.goal_tolerance": [0.0, 0.0],
+    "ssmr_controller.reengage_tolerance": [0.0, 0.0],
+}
+
+
 def _run(overrides):
-    ctrl, sim = load_params([CONFIG], overrides)
+    ctrl, sim = load_params([CONFIG], {**PAPER_SETTINGS, **overrides})
     r = simulate(ctrl, sim, DURATION)
     t = r.column("t")
     last = t > DURATION - WINDOW
