@@ -70,7 +70,9 @@ class DaskProcesses:
         self.procs: list[subprocess.Popen] = []
         self.workers: list[subprocess.Popen] = []
         self.client = None
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        # The plain-Python path: slow enough runs for the tests to kill things mid-sweep
+        # (and the compiled runs in the test process must give the same rows).
+        env = dict(os.environ, PYTHONUNBUFFERED="1", SSMR_NUMBA="0")
         try:
             self.procs.append(self._start(
                 [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0",

@@ -21,8 +21,10 @@ PAPER = str(ROOT / "config" / "paper_gamma8.yaml")
 #: 4 runs of 1 s: small enough for every test, two parameters of two nodes, a list value.
 SMALL = ["--params", PAPER, "--duration", "1", "--sweep", "ssmr_controller.gamma=4,8",
          "--sweep", "ssmr_sim.initial_pose=[0,1,0],[0.5,0.5,1]", "--no-progress"]
-#: 40 runs of 3 s, one per task: long enough to kill something in the middle of it.
-LONG = ["--params", PAPER, "--duration", "3", "--sweep",
+#: 40 runs of 6 s, one per task: long enough to kill something in the middle of it (the
+#: sweeps of these tests run the plain-Python path, SSMR_NUMBA=0 in ``cli`` and the
+#: clusters: the compiled one finishes 40 runs before a signal lands).
+LONG = ["--params", PAPER, "--duration", "6", "--sweep",
         "ssmr_controller.gamma=2,3,4,5,6,7,8,9,10,12", "--sweep",
         "ssmr_sim.initial_pose=[0,1,0],[0.5,0.5,1],[1,0,0],[-0.5,0.5,-1]", "--batch", "1",
         "--no-progress", "--flush-interval", "0.1"]
@@ -32,7 +34,8 @@ LONG_RUNS = 40
 def cli(*args, **kw) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "ssmr_tools.experiment", *args], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, **kw)
+                            start_new_session=True, env=dict(os.environ, SSMR_NUMBA="0"),
+                            **kw)
 
 
 def rows_of(out) -> list[dict]:

@@ -150,7 +150,8 @@ def test_a_four_trial_run_writes_a_params_file_that_ssmr_experiment_loads(tuned,
     assert row["value"] == best["value"]
     # Keyed as the input, every parameter of both nodes, the tuned values to the last bit.
     text = (tuned / "best.yaml").read_text()
-    assert "\nssmr_controller:\n  ros__parameters:\n" in text and "\nssmr_sim:\n" in text
+    assert "\n/**/ssmr_controller:\n  ros__parameters:\n" in text
+    assert "\n/**/ssmr_sim:\n" in text
     ctrl, sim = experiment.load_params([str(tuned / "best.yaml")])
     ref_ctrl, ref_sim = experiment.load_params([PAPER])
     assert ctrl.k1 == best["params"]["ssmr_controller.k1"]
