@@ -8,23 +8,23 @@
     goal: [0.0, 0.0, 0.0]        # [X, Y, theta] in odom (m, m, rad)
     gamma: 8.0                   # Gamma (18) <= g mean(mu) = 8.83 (16); not binding below v_max omega_max
     rho: 10.0                    # bound on the skid disturbance |d| = 2|v_y| (m/s)
-    k1: 22.0
+    k1: 23.5
     k2: 5.0
-    epsilon: [0.004, 0.004, 0.05]
-    psi0: [1.0, 0.25]
-    alpha: [13.0, 6.0]
+    epsilon: [0.0037, 0.0037, 0.05]
+    psi0: [1.48, 0.27]
+    alpha: [12.8, 6.5]
     xi0: [0.0, -1.0]
     scaling: sqrt
     v_max: 0.3                   # m/s: a safe speed for a 15 cm robot indoors
     omega_max: 3.0               # rad/s: a wheel rim speed of c omega = 0.2 m/s
     discretization: sampled      # the sampled-data law, for 50-100 Hz odometry
-    z3_bandwidth: 40.0
+    z3_bandwidth: 55.0
                                  # drive the oscillator (see README, "At real-robot rates")
     psi0_from_error: true
-    z3_deadband: 0.0077
-    initial_rotation_tolerance: 0.064
+    z3_deadband: 0.0071
+    initial_rotation_tolerance: 0.12
     goal_tolerance: [0.005, 0.005]
-    reengage_tolerance: [0.043, 0.05]
+    reengage_tolerance: [0.048, 0.05]
 /**/ssmr_sim:
   ros__parameters:
     initial_pose: [0.0, 1.0, 0.0]
