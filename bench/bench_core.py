@@ -230,8 +230,9 @@ def check_baseline(ctrl: ControllerParams, poses, T, expected_cmds) -> dict:
     for i, (X, Y, th) in enumerate(poses):
         base.xi = np.array([core.xi1, core.xi2])
         base.tau_s = core.tau_s
-        base.theta_err = core._theta_err
-        base.theta_prev = core._theta_prev
+        st = core.state
+        base.theta_err = st.th_err if st.has_th else None
+        base.theta_prev = st.th_prev
         out = core.step(X, Y, th, T)
         ref = (out.v_x, out.omega)
         if i < len(expected_cmds):
