@@ -167,6 +167,22 @@ def _fits(c: LawConsts, ok: bool, v_nom: float, w_nom: float, h: float, T: float
 
 
 @jitable
+def _fraction(c: LawConsts, v: float, om: float, scaled_product: float) -> float:
+    """Largest ``f`` in (0, 1] with the command ``f (v, om)`` within the limits of
+    :func:`_fits` (``scaled_product`` = kappa |v_x omega| of the plan)."""
+    f = 1.0
+    if c.scaling == 0 and scaled_product > c.gamma:
+        f = c.gamma / scaled_product
+    if c.scaling == 1 and abs(v * om) > c.gamma:
+        f = math.sqrt(c.gamma / abs(v * om))
+    if c.v_max > 0.0 and abs(f * v) > c.v_max:
+        f = c.v_max / abs(v)
+    if c.omega_max > 0.0 and abs(f * om) > c.omega_max:
+        f = c.omega_max / abs(om)
+    return f
+
+
+@jitable
 def plan_sampled(c: LawConsts, tau: float, g10: float, g20: float, db: float, xi1: float,
                  xi2: float, x1: float, x2: float, w: float, z1: float, z2: float, z3: float,
                  T: float) -> tuple[float, float, float, float, float]:
@@ -197,4 +213,13 @@ def plan_sampled(c: LawConsts, tau: float, g10: float, g20: float, db: float, xi
                                          z2, z3)
             if not ok:
                 v, om, phi, res = 0.0, 0.0, 0.0, 0.0
+            if not _fits(c, ok, v, om, h, T):
+                # Even the shortest step breaks a limit (a far goal, a long period: the
+                # oscillator step does not shrink with h): the largest fraction of it that
+                # meets them (found by the property tests: |v_x omega| > Gamma for a goal
+                # 2 km away).
+                k = h / T
+                f = _fraction(c, k * v, k * om, k * abs(v * om))
+                h *= f
+                phi *= f
     return h, phi, v, om, res
