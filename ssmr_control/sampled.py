@@ -139,6 +139,21 @@ def _solve(h: float, p: ControllerParams, tau: float, xi1: float, xi2: float, x1
     return v_x, omega, phi, f
 
 
+def _fraction(p: ControllerParams, v: float, om: float, scaled_product: float) -> float:
+    """Largest ``c`` in (0, 1] with the command ``c (v, om)`` within the limits of
+    :func:`plan_sampled`'s ``fits`` (``scaled_product`` = kappa |v_x omega| of the plan)."""
+    c = 1.0
+    if p.scaling == "paper" and scaled_product > p.gamma:
+        c = p.gamma / scaled_product
+    if p.scaling == "sqrt" and abs(v * om) > p.gamma:
+        c = math.sqrt(p.gamma / abs(v * om))
+    if p.v_max > 0.0 and abs(c * v) > p.v_max:
+        c = p.v_max / abs(v)
+    if p.omega_max > 0.0 and abs(c * om) > p.omega_max:
+        c = p.omega_max / abs(om)
+    return c
+
+
 def plan_sampled(p: ControllerParams, out: Output, tau: float, xi1: float, xi2: float,
                  x1: float, x2: float, w: float, z1: float, z2: float, z3: float,
                  T: float) -> tuple[float, float]:
@@ -183,12 +198,20 @@ def plan_sampled(p: ControllerParams, out: Output, tau: float, xi1: float, xi2: 
     assert plan is not None  # fits(plan) held, which None never does
     v_x, omega, phi, residual = plan
     kappa = h / T
+    u_omega = phi / h
+    if not fits(plan, h):
+        # Even the shortest step breaks a limit (a far goal, a long period: the oscillator
+        # step does not shrink with h): take the largest fraction c of it that meets them.
+        c = _fraction(p, kappa * v_x, kappa * omega, kappa * abs(v_x * omega))
+        kappa *= c
+        h *= c
+        phi *= c
     out.v_x_nominal = v_x
     out.omega_nominal = omega
     out.v_x = kappa * v_x
     out.omega = kappa * omega
     out.s = abs(v_x * omega) / p.gamma
     out.kappa = kappa
-    out.u_omega = phi / h
+    out.u_omega = u_omega
     out.z3_residual = residual
     return h, phi
