@@ -10,21 +10,27 @@ from typing import Any
 from ssmr_common.params import Param, ParameterError, Spec, check_fields, from_spec
 
 _POS = dict(lo=0.0, lo_open=True)
+# Gains and decay rates: above these the law's arithmetic can overflow for poses in range (tested by
+# test_properties_core.py); far beyond anything a robot needs.
+_GAIN = dict(lo=0.0, lo_open=True, hi=1e4)
+# Ultimate bounds and schedule widths (rad, m): below 1e-6 the product psi1 psi2 of (33) can
+# underflow to 0 and u_omega overflow.
+_WIDTH = dict(lo=1e-6, hi=1e3)
 
 #: Every parameter of the ``ssmr_controller`` node (the offline runner reads the same).
 CONTROLLER_SPEC = Spec([
     Param("goal", [0.0, 0.0, 0.0], "goal pose [X, Y, theta] in the odom frame (m, m, rad)",
           length=3, lo=-1e6, hi=1e6),
     Param("gamma", 8.0, "Gamma (18): the bound on |v_x omega| (m/s^2)", **_POS),
-    Param("rho", 10.0, "rho: bound on the skid disturbance |d| = 2|v_y| (m/s)", **_POS),
-    Param("k1", 5.0, "k1 of (32) (1/s)", **_POS),
-    Param("k2", 5.0, "k2 of (33) (1/s)", **_POS),
+    Param("rho", 10.0, "rho: bound on the skid disturbance |d| = 2|v_y| (m/s)", **_GAIN),
+    Param("k1", 5.0, "k1 of (32) (1/s)", **_GAIN),
+    Param("k2", 5.0, "k2 of (33) (1/s)", **_GAIN),
     Param("epsilon", [0.05, 0.05, 0.05], "[eps1, eps2, eps3]: limits of psi_i (44) and eps3 of (33)",
-          length=3, **_POS),
+          length=3, **_WIDTH),
     Param("psi0", [math.pi / 2, 2.0], "[psi10, psi20]: initial excess of psi_i (44)",
-          length=2, **_POS),
+          length=2, **_WIDTH),
     Param("alpha", [2.0, 2.0], "[alpha1, alpha2]: decay rates of psi_i (44) (1/s)",
-          length=2, **_POS),
+          length=2, **_GAIN),
     Param("xi0", [0.0, -1.0], "[xi1, xi2]: initial oscillator state (29), a unit vector",
           length=2, lo=-1.0, hi=1.0),
     Param("scaling", "paper", "input scaling (47)-(50): 'paper' (eta/s), 'sqrt' (eta/sqrt(s)),"

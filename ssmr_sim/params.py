@@ -12,14 +12,20 @@ from .dynamic import DriveParams
 from .model import RobotParams
 
 _POS = dict(lo=0.0, lo_open=True)
+# Rates (Hz): below 1 Hz a period (and with it the number of plant steps or wheel-loop
+# sub-steps it takes) grows without bound; a 1e-9 Hz odometry rate hung the simulator.
+_RATE = dict(lo=1.0, hi=1e6)
+# Sizes (m) and masses (kg, kg m^2) from 1 mm and 1 g up: with a 1e-242 kg m^2 inertia the
+# dynamic plant's contact matrix overflowed to NaN.
+_SIZE = dict(lo=1e-3, hi=10.0)
 
 #: Every parameter of the ``ssmr_sim`` node (the offline runner reads the same).
 SIM_SPEC = Spec([
     Param("initial_pose", [0.0, 0.0, 0.0], "start pose [X, Y, theta] in odom (m, m, rad)",
           length=3, lo=-1e6, hi=1e6),
-    Param("a", 0.039, "COM to rear axle (m)", **_POS, hi=10.0),
-    Param("b", 0.039, "COM to front axle (m)", **_POS, hi=10.0),
-    Param("mass", 1.0, "robot mass m (kg)", **_POS, hi=1e4),
+    Param("a", 0.039, "COM to rear axle (m)", **_SIZE),
+    Param("b", 0.039, "COM to front axle (m)", **_SIZE),
+    Param("mass", 1.0, "robot mass m (kg)", lo=1e-3, hi=1e4),
     Param("g", 9.81, "gravity (m/s^2)", **_POS, hi=100.0),
     Param("mu", [1.0, 1.0, 0.8, 0.8], "[mu1..mu4] lateral friction coefficients (4); wheels"
           " 1, 4 rear, 2, 3 front", length=4, lo=0.0, hi=10.0),
@@ -28,16 +34,16 @@ SIM_SPEC = Spec([
     Param("tanh_slope", 1e6, "slope k of tanh(k v) for friction 'tanh' (s/m)", **_POS),
     Param("coulomb_step", "exact", "Coulomb integrator: 'exact' (event-driven) or 'moreau'"
           " (implicit step)", choices=("exact", "moreau")),
-    Param("step_rate", 2000.0, "plant integration rate (Hz)", **_POS, hi=1e6),
+    Param("step_rate", 2000.0, "plant integration rate (Hz)", **_RATE),
     # The dynamic plant (5)-(7) behind a wheel velocity loop (ssmr_sim/dynamic.py).
     Param("model", "kinematic", "plant: 'kinematic' (velocities applied at once, (19), (12)) or"
           " 'dynamic' (the full model (5)-(7) with a PI wheel velocity loop)",
           choices=("kinematic", "dynamic")),
-    Param("inertia", 0.00375, "dynamic: moment of inertia I about the COM (kg m^2)", **_POS,
-          hi=1e4),
+    Param("inertia", 0.00375, "dynamic: moment of inertia I about the COM (kg m^2)",
+          lo=1e-9, hi=1e4),
     Param("half_track", 0.065, "dynamic: c, half the distance between the left and right"
-          " wheels (m)", **_POS, hi=10.0),
-    Param("wheel_radius", 0.025, "dynamic: wheel radius r (m)", **_POS, hi=10.0),
+          " wheels (m)", **_SIZE),
+    Param("wheel_radius", 0.025, "dynamic: wheel radius r (m)", **_SIZE),
     Param("torque_max", 0.1, "dynamic: torque limit of each side, |tau_L|, |tau_R| (N m)", **_POS,
           hi=1e4),
     Param("wheel_kp", 0.05, "dynamic: PI gain of the wheel velocity loop (N m per rad/s)",
@@ -46,7 +52,7 @@ SIM_SPEC = Spec([
           lo=0.0, hi=1e6),
     # A real driver's conditions (ssmr_sim/driver.py); all off by default.
     Param("odom_rate", 2000.0, "odometry rate (Hz), the controller runs on each message; its"
-          " period is a whole number of plant steps", **_POS, hi=1e6),
+          " period is a whole number of plant steps", **_RATE),
     Param("odometry_source", "ground_truth", "'ground_truth' or 'encoders' (dead-reckoning of"
           " the wheel speeds as a unicycle: blind to the lateral slip v_y)",
           choices=("ground_truth", "encoders")),

@@ -33,7 +33,8 @@ def test_paper_configs_load():
         ("gamma", "big", "number"),
         ("rho", math.nan, "finite"),
         ("epsilon", [0.05, 0.05], "list of 3"),
-        ("epsilon", [0.05, 0.0, 0.05], "> 0"),
+        ("epsilon", [0.05, 0.0, 0.05], ">= 1e-06"),
+        ("k1", 2e4, "<= 10000"),  # beyond, the arithmetic of (32)-(33) can overflow
         ("xi0", [1.0, 1.0], "unit vector"),
         ("psi0", [0.01, 2.0], "psi0[0] must be > epsilon[0]"),
         ("scaling", "cubic", "one of 'paper', 'sqrt', 'none'"),
