@@ -73,17 +73,17 @@ class Param:
         kind = self.kind
         if kind == "bool":
             if not isinstance(value, bool):
-                raise ParameterError(self.name, f"must be true or false (got {value!r})")
+                raise ParameterError(self.name, f"must be true or false (got {_shown(value)})")
             return value
         if kind == "str":
             if not isinstance(value, str):
-                raise ParameterError(self.name, f"must be a string (got {value!r})")
+                raise ParameterError(self.name, f"must be a string (got {_shown(value)})")
             if self.choices and value not in self.choices:
-                raise ParameterError(self.name, f"must be {self.range_text()} (got {value!r})")
+                raise ParameterError(self.name, f"must be {self.range_text()} (got {_shown(value)})")
             return value
         if kind == "float_list":
             if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
-                raise ParameterError(self.name, f"must be {self.range_text()} (got {value!r})")
+                raise ParameterError(self.name, f"must be {self.range_text()} (got {_shown(value)})")
             items = list(value)
             if self.length is not None and len(items) != self.length:
                 raise ParameterError(
@@ -93,19 +93,33 @@ class Param:
         return self._number(value, int if kind == "int" else float)
 
     def _number(self, value: Any, typ: type) -> float | int:
+        got = _shown(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(self.name, f"must be a number, {self.range_text()} (got {value!r})")
-        if typ is int and not float(value).is_integer():
-            raise ParameterError(self.name, f"must be an integer (got {value!r})")
-        v = typ(value)
+            raise ParameterError(self.name, f"must be a number, {self.range_text()} (got {got})")
+        try:
+            if typ is int and not float(value).is_integer():
+                raise ParameterError(self.name, f"must be an integer (got {got})")
+            v = typ(value)
+        except OverflowError:  # an integer beyond float range (YAML has no size limit)
+            raise ParameterError(self.name, f"must be finite, {self.range_text()} (got {got})"
+                                 ) from None
         if not math.isfinite(v):
-            raise ParameterError(self.name, f"must be finite, {self.range_text()} (got {value!r})")
+            raise ParameterError(self.name, f"must be finite, {self.range_text()} (got {got})")
         bad = (self.lo is not None and (v <= self.lo if self.lo_open else v < self.lo)) or (
             self.hi is not None and v > self.hi
         )
         if bad:
-            raise ParameterError(self.name, f"must be {self.range_text()} (got {value!r})")
+            raise ParameterError(self.name, f"must be {self.range_text()} (got {got})")
         return v
+
+
+def _shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a 400-digit integer, a long list)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer too long to print
+        return f"an integer of about {value.bit_length() * 0.30103:.0f} digits"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class Spec:
