@@ -10,6 +10,7 @@ raises ``KeyboardInterrupt`` at once, for a user who does not want to wait.
 
 from __future__ import annotations
 
+import re
 import signal
 from types import FrameType
 
@@ -36,11 +37,49 @@ class StopRequest:
         return self.signal is not None
 
 
+class RosArgumentError(ValueError):
+    """The ROS arguments (a ``--params-file``, a ``-p``, a remap) cannot be used; one line."""
+
+
+def _params_files(args: list[str]) -> list[str]:
+    """The files of ``--params-file`` among the ``--ros-args`` of ``args``."""
+    out = []
+    ros = False
+    for i, a in enumerate(args):
+        if a == "--ros-args":
+            ros = True
+        elif a == "--":
+            ros = False
+        elif ros and a == "--params-file" and i + 1 < len(args):
+            out.append(args[i + 1])
+    return out
+
+
 def init_ros(args: list[str] | None) -> StopRequest:
-    """``rclpy.init`` without rclpy's signal handlers, ours installed instead."""
+    """``rclpy.init`` without rclpy's signal handlers, ours installed instead.
+
+    Parameter files that are no YAML at all are refused first, in one line (rcl would print
+    its own error and raise); whatever else rcl refuses raises :class:`RosArgumentError`
+    with rcl's reason.
+    """
+    import sys
+
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    from .yaml_params import read_yaml
+
+    argv = sys.argv if args is None else args
+    for path in _params_files(argv):
+        try:
+            read_yaml(path)
+        except ValueError as exc:
+            raise RosArgumentError(str(exc)) from None
     stop = StopRequest().install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as exc:  # rclpy's RCLError: "failed to initialize rcl: ..."
+        # rcl's message ends with where in its C source it failed: of no use to a user.
+        text = re.sub(r", at /\S+:\d+", "", " ".join(str(exc).split()))
+        raise RosArgumentError(f"cannot start ROS: {text}") from None
     return stop

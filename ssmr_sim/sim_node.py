@@ -32,7 +32,7 @@ from std_srvs.srv import Trigger
 
 from ssmr_common.params import ParameterError
 from ssmr_common.ros_params import Listened, ParameterGuard
-from ssmr_common.ros_shutdown import POLL, StopRequest, init_ros
+from ssmr_common.ros_shutdown import POLL, RosArgumentError, StopRequest, init_ros
 
 from .driver import RobotDriver
 from .params import SIM_SPEC, SimParams
@@ -332,7 +332,11 @@ def _latency_text(lat: list[float]) -> str:
 
 
 def main(args: list[str] | None = None) -> int:
-    stop = init_ros(args)
+    try:
+        stop = init_ros(args)
+    except RosArgumentError as exc:
+        print(f"ssmr_sim: {exc}", file=sys.stderr)
+        return 2
     node = None
     code = 0
     try:
