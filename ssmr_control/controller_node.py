@@ -14,8 +14,12 @@ remapping work.
 Safety: odometry with NaN/Inf, a bad quaternion or another frame is refused with a
 throttled warning and answered with a stop (once); no odometry for ``odom_timeout``
 (wall clock) also stops; a stamp going backwards or a gap over ``max_period`` restarts the
-oscillator instead of integrating a negative or huge period. SIGINT or SIGTERM ends it in
-order, with a last stop on ``cmd_vel`` and exit code 0.
+oscillator instead of integrating a negative or huge period. A goal farther than
+``max_goal_distance`` from the current pose is refused (``goal_pose`` with a warning, a
+``goal`` parameter change by the on-set callback, with the reason); the goal of the
+parameter file is checked against the first odometry, and if it is too far the controller
+commands one stop and nothing else (diagnostics ERROR) until a goal within reach is set.
+SIGINT or SIGTERM ends it in order, with a last stop on ``cmd_vel`` and exit code 0.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -40,7 +45,7 @@ from std_srvs.srv import SetBool
 from ssmr_common.angles import yaw_from_quaternion
 from ssmr_common.params import ParameterError
 from ssmr_common.ros_params import Listened, ParameterGuard
-from ssmr_common.ros_shutdown import POLL, init_ros
+from ssmr_common.ros_shutdown import POLL, RosArgumentError, init_ros
 
 from .params import CONTROLLER_SPEC, ControllerParams
 from .stabilizer import Stabilizer
@@ -104,6 +109,13 @@ class ControllerNode(Node):
         self.samples = 0
         self.saturated_samples = 0
         self.rejected = 0
+        self._pose: tuple[float, float] | None = None  # (X, Y) of the last valid odometry
+        self._goal_checked = False  # the running goal was checked against a pose
+        self._goal_fault: str | None = None  # why the start-up goal is refused
+        # Added after the guard's callback, so called before it (rclpy calls the last added
+        # first): a goal too far is refused before the guard takes the change.
+        self.add_on_set_parameters_callback(self._check_goal_distance)
+        self.add_post_set_parameters_callback(self._goal_set)
 
         # Deep enough that a recorder beside us loses nothing at kHz rates, even if it stalls
         # for a few seconds (10 000 commands: 5 s at 2 kHz; memory is taken only when used).
@@ -140,6 +152,43 @@ class ControllerNode(Node):
         self.stab.set_params(obj)
         if values["enabled"] != self.enabled:
             self._set_enabled(values["enabled"])
+
+    def _goal_too_far(self, goal, limit: float) -> str | None:
+        """Why ``goal`` is farther than ``limit`` from the current pose; None if it is not,
+        if ``limit`` is 0 (off) or if no pose is known yet."""
+        if limit <= 0.0 or self._pose is None:
+            return None
+        x, y = self._pose
+        d = math.hypot(goal[0] - x, goal[1] - y)
+        if not d > limit:
+            return None
+        return (f"[{goal[0]:g}, {goal[1]:g}] is {d:.3g} m from the current pose ({x:.3g}, {y:.3g}),"
+                f" farther than max_goal_distance = {limit:g} m")
+
+    def _check_goal_distance(self, params) -> SetParametersResult:
+        """On-set callback: refuse a new ``goal`` too far from the current pose."""
+        new = {p.name: p.value for p in params}
+        if "goal" not in new:
+            return SetParametersResult(successful=True)
+        try:
+            goal = [float(v) for v in new["goal"]]
+            limit = float(new.get("max_goal_distance", self.params.values["max_goal_distance"]))
+        except (TypeError, ValueError):
+            return SetParametersResult(successful=True)  # the guard refuses it, and says why
+        if len(goal) != 3 or not all(math.isfinite(v) for v in (*goal, limit)):
+            return SetParametersResult(successful=True)  # likewise
+        why = self._goal_too_far(goal, limit)
+        if why is None:
+            return SetParametersResult(successful=True)
+        reason = str(ParameterError("goal", why))
+        self.get_logger().warning(f"refused: {reason}")
+        return SetParametersResult(successful=False, reason=reason)
+
+    def _goal_set(self, params) -> None:
+        """Post-set callback: a goal was accepted; with no pose yet, it is checked later."""
+        if any(p.name == "goal" for p in params):
+            self._goal_fault = None
+            self._goal_checked = self._pose is not None
 
     # -- helpers -------------------------------------------------------------------------
     def _warn(self, kind: str, text: str) -> None:
@@ -189,6 +238,18 @@ class ControllerNode(Node):
             self._stop_once(msg.header.stamp)
             return
         self._fault = None
+        pos = msg.pose.pose.position
+        self._pose = (pos.x, pos.y)
+        if not self._goal_checked:  # the goal of the parameter file, at the first odometry
+            self._goal_checked = True
+            why = self._goal_too_far(self.params.obj.goal, self.params.values["max_goal_distance"])
+            if why is not None:
+                self._goal_fault = (f"goal {why}: not moving until a goal within"
+                                    " max_goal_distance is set")
+                self.get_logger().error(self._goal_fault)
+        if self._goal_fault is not None:
+            self._stop_once(msg.header.stamp)
+            return
         if not self.enabled:
             return
         st = msg.header.stamp
@@ -210,7 +271,6 @@ class ControllerNode(Node):
                     0.9 * self._period_est + 0.1 * dt)
         self._last_stamp = t
         q = msg.pose.pose.orientation
-        pos = msg.pose.pose.position
         out = stab.compute(pos.x, pos.y, yaw_from_quaternion(q.x, q.y, q.z, q.w),
                            self._period_est or None)
         self._publish_cmd(out.v_x, out.omega, st)
@@ -248,6 +308,10 @@ class ControllerNode(Node):
             self._warn("goal quat", "goal_pose orientation is a zero quaternion: ignored")
             return
         goal = [p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)]
+        why = self._goal_too_far(goal, self.params.values["max_goal_distance"])
+        if why is not None:
+            self._warn("goal far", f"goal_pose {why}: refused, the running goal stays")
+            return
         result = self.set_parameters([Parameter("goal", value=goal)])[0]
         if result.successful:
             self.stab.reset()  # also when the same goal is sent again
@@ -273,6 +337,8 @@ class ControllerNode(Node):
         age = time.monotonic() - self._last_rx if self._got_odom else math.inf
         if self._fault:
             level, text = DiagnosticStatus.ERROR, self._fault
+        elif self._goal_fault:
+            level, text = DiagnosticStatus.ERROR, self._goal_fault
         elif not self._got_odom or age > self.params.values["odom_timeout"]:
             level, text = DiagnosticStatus.WARN, "no recent odometry: stopped"
         elif not self.enabled:
@@ -296,7 +362,11 @@ class ControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    stop = init_ros(args)
+    try:
+        stop = init_ros(args)
+    except RosArgumentError as exc:
+        print(f"ssmr_controller: {exc}", file=sys.stderr)
+        return 2
     node = None
     code = 0
     try:

@@ -51,6 +51,10 @@ CONTROLLER_SPEC = Spec([
     Param("base_frame", "base_link", "child frame of the odometry"),
     Param("enabled", True, "control on at start; the 'enable' service switches it"),
     Param("max_period", 0.25, "longest odometry interval integrated; longer restarts (s)", **_POS),
+    Param("max_goal_distance", 5.0, "refuse a goal (goal_pose or a new goal parameter) farther"
+          " than this from the current pose (m); the goal at start-up is checked against the"
+          " first odometry (too far: no motion, diagnostics ERROR); 0 = no limit",
+          lo=0.0, hi=1e6),
 ])
 
 
