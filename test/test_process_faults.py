@@ -28,43 +28,75 @@ def twist_of_cmd(m):
     return m.linear.x, m.angular.z
 
 
+def stamp_of(m) -> float:
+    return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+
+
+def runs(values):
+    """``values`` with each run of equal neighbours kept once: A A B B B C -> A B C."""
+    out = []
+    for v in values:
+        if not out or out[-1] != v:
+            out.append(v)
+    return out
+
+
+def publish_until(pub, msgs, cond, timeout: float) -> bool:
+    """Publish ``msgs`` in turn, 10 ms apart, until ``cond()`` holds (at most ``timeout`` s)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for m in msgs:
+            pub.publish(m)
+            time.sleep(0.01)
+        if cond():
+            return True
+    return cond()
+
+
+def twist(v_x, omega):
+    t = Twist()
+    t.linear.x, t.angular.z = v_x, omega
+    return t
+
+
 def test_nan_commands_are_refused_and_silence_stops_the_robot(ros_env, tmp_path):
+    # cmd_timeout 1 s (sim time = wall time here): a process stalled by a loaded machine is
+    # not taken for silence.
+    timeout = 1.0
     cap = Capture({"odom": Odometry})
     pub = cap.publisher(Twist, "cmd_vel")
-    sim = sim_proc(ros_env, tmp_path)
+    sim = sim_proc(ros_env, tmp_path, "-p", f"cmd_timeout:={timeout}")
+    log = tmp_path / "sim.log"
+    A, B, Z = (0.2, 0.5), (0.1, -0.3), (0.0, 0.0)
+    odom = cap.msgs["odom"]
     try:
-        assert cap.wait_for(lambda: len(cap.msgs["odom"]) > 5 and
-                            pub.get_subscription_count() > 0, 30)
-        good = Twist()
-        good.linear.x, good.angular.z = 0.2, 0.5
-        for _ in range(10):
-            pub.publish(good)
-            time.sleep(0.02)
-        bad = Twist()
-        bad.linear.x, bad.angular.z = math.nan, math.inf
-        for _ in range(10):
-            pub.publish(good)
-            time.sleep(0.01)  # the simulator keeps only the newest command: let it take each
-            pub.publish(bad)
-            time.sleep(0.01)
-        time.sleep(0.05)
-        assert twist_of(cap.msgs["odom"][-1]) == (0.2, 0.5)  # the last valid command
-        t_silent = time.monotonic()
-        n0 = len(cap.msgs["odom"])
-        # no more commands: stopped within cmd_timeout (0.3 s of sim time = wall here)
-        assert cap.wait_for(lambda: twist_of(cap.msgs["odom"][-1]) == (0.0, 0.0), 2.0)
-        assert time.monotonic() - t_silent < 0.3 + 0.25
-        for m in cap.msgs["odom"]:
-            p = m.pose.pose.position
-            assert all(math.isfinite(v) for v in (p.x, p.y, m.twist.twist.linear.y))
-        assert len(cap.msgs["odom"]) > n0
+        assert cap.wait_for(lambda: odom and pub.get_subscription_count() > 0, 30)
+        assert publish_until(pub, [twist(*A)], lambda: twist_of(odom[-1]) == A, 30)
+        # NaN and Inf commands between valid ones (the simulator keeps only the newest), until
+        # it refused one; then one last valid command, B, and silence.
+        assert publish_until(pub, [twist(*A), twist(math.nan, math.inf)],
+                             lambda: "refused" in log.read_text(), 30)
+        pub.publish(twist(*B))
+        assert cap.wait_for(lambda: twist_of(odom[-1]) == Z and B in map(twist_of, odom), 30)
     finally:
         rc = stop(sim)
         cap.close()
     assert rc == 0
-    log = (tmp_path / "sim.log").read_text()
-    assert "linear.x=nan" in log and "refused" in log and "cmd_timeout" in log
-    assert "Traceback" not in log
+    for m in odom:
+        p = m.pose.pose.position
+        assert all(math.isfinite(v) for v in (p.x, p.y, m.twist.twist.linear.y))
+    twists = [twist_of(m) for m in odom]
+    first_a = twists.index(A)
+    # The refused commands changed nothing: A held until B came, B until the timeout.
+    assert runs(twists[first_a:]) == [A, B, Z]
+    # Stopped cmd_timeout after B was taken, in sim time (the stamps): load cannot move it.
+    period = 0.01
+    t_b = stamp_of(odom[twists.index(B)])
+    t_z = stamp_of(odom[twists.index(Z, first_a)])
+    assert timeout - 2 * period <= t_z - t_b <= timeout + 3 * period, t_z - t_b
+    text = log.read_text()
+    assert "linear.x=nan" in text and "refused" in text and "cmd_timeout" in text
+    assert "Traceback" not in text
 
 
 @pytest.mark.parametrize("sig,lockstep", [(signal.SIGINT, False), (signal.SIGTERM, False),
@@ -82,7 +114,8 @@ def test_signals_end_both_nodes_cleanly(ros_env, tmp_path, sig, lockstep):
         # The controller first, while odometry still flows: its last word is a stop, so the
         # robot does not coast on its last command until the driver's timeout.
         code_ctrl = stop(ctrl, sig)
-        last_is_stop = cap.wait_for(lambda: twist_of_cmd(cap.msgs["cmd_vel"][-1]) == (0.0, 0.0), 2)
+        last_is_stop = cap.wait_for(lambda: twist_of_cmd(cap.msgs["cmd_vel"][-1]) == (0.0, 0.0),
+                                    15)
         codes = (stop(sim, sig), code_ctrl)
         cap.close()
     assert codes == (0, 0)
@@ -98,17 +131,28 @@ def test_killed_controller_stops_the_robot(ros_env, tmp_path):
                  env=ros_env, log=tmp_path / "ctrl.log")
     sim = sim_proc(ros_env, tmp_path)
     cap = Capture({"odom": Odometry, "cmd_vel": Twist})
+    odom = cap.msgs["odom"]
     try:
-        assert cap.wait_for(lambda: len(cap.msgs["cmd_vel"]) > 20, 30)
-        assert twist_of(cap.msgs["odom"][-1]) != (0.0, 0.0)
+        # The robot moves on the controller's commands (both topics, as asserted).
+        assert cap.wait_for(lambda: len(cap.msgs["cmd_vel"]) > 20 and odom
+                            and twist_of(odom[-1]) != (0.0, 0.0), 30)
         stop(ctrl, signal.SIGKILL)
-        t = time.monotonic()
-        assert cap.wait_for(lambda: twist_of(cap.msgs["odom"][-1]) == (0.0, 0.0), 3.0)
-        assert time.monotonic() - t < 0.3 + 0.3
+        n_kill = len(odom)
+        assert cap.wait_for(lambda: twist_of(odom[-1]) == (0.0, 0.0), 30)
     finally:
         stop(sim)
         stop(ctrl)
         cap.close()
+    # The last command the simulator took is the last change of twist before the stop (the
+    # law's commands change every sample); the stop came cmd_timeout (0.3 sim s) after it.
+    twists = [twist_of(m) for m in odom]
+    k_stop = twists.index((0.0, 0.0), n_kill - 1)
+    k_last = k_stop - 1
+    while twists[k_last - 1] == twists[k_last]:
+        k_last -= 1
+    period = 0.01
+    dt = stamp_of(odom[k_stop]) - stamp_of(odom[k_last])
+    assert 0.3 - 2 * period <= dt <= 0.3 + 3 * period, dt
 
 
 def test_killed_simulator_makes_the_controller_stop_commanding(ros_env, tmp_path):
@@ -116,19 +160,24 @@ def test_killed_simulator_makes_the_controller_stop_commanding(ros_env, tmp_path
                  "odom_timeout:=0.2", env=ros_env, log=tmp_path / "ctrl.log")
     sim = sim_proc(ros_env, tmp_path)
     cap = Capture({"cmd_vel": Twist})
+    cmds = cap.msgs["cmd_vel"]
+
+    def is_stop(m):
+        return (m.linear.x, m.angular.z) == (0.0, 0.0)
+
     try:
-        assert cap.wait_for(lambda: len(cap.msgs["cmd_vel"]) > 20, 30)
+        assert cap.wait_for(lambda: len(cmds) > 20, 30)
         stop(sim, signal.SIGKILL)
+        n_kill = len(cmds)
+        # One stop after odom_timeout (wall clock)...
+        assert cap.wait_for(lambda: len(cmds) > n_kill and is_stop(cmds[-1]), 30)
+        # ...then nothing (an absence: there is no event to wait for but time).
         time.sleep(1.0)
-        n = len(cap.msgs["cmd_vel"])
-        last = cap.msgs["cmd_vel"][-1]
-        assert (last.linear.x, last.angular.z) == (0.0, 0.0)  # the stop, after odom_timeout
-        time.sleep(0.5)
-        assert len(cap.msgs["cmd_vel"]) == n  # then nothing
     finally:
         stop(ctrl)
         stop(sim)
         cap.close()
+    assert is_stop(cmds[-1]) and not is_stop(cmds[-2])
     assert "no odometry for" in (tmp_path / "ctrl.log").read_text()
 
 
@@ -144,7 +193,12 @@ def test_lockstep_without_controller_stops_the_robot_and_finishes(ros_env, tmp_p
     try:
         assert cap.wait_for(lambda: len(cap.msgs["odom"]) > 100, 30)
         stop(ctrl, signal.SIGKILL)
-        assert sim.wait(timeout=30) == 0  # free-runs to the end in real time
+        # Free-runs to the end in real time (3 s); then waits up to 10 s for the dead
+        # controller's reader to acknowledge the last odometry.
+        assert sim.wait(timeout=60) == 0
+        # Our reader acknowledged everything before the simulator left; its callbacks may
+        # still be behind.
+        assert cap.wait_for(lambda: stamp_of(cap.msgs["odom"][-1]) >= 3.0 - 1e-9, 30)
     finally:
         stop(sim)
         stop(ctrl)
