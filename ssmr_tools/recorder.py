@@ -27,6 +27,7 @@ from .bagio import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter, qos_di
 #: The topics of a run (relative names resolve in the node's namespace).
 DEFAULT_TOPICS = ("odom", "cmd_vel", "goal_pose", "controller_state", "/clock", "/diagnostics")
 POLL_PERIOD = 0.1  # s between graph polls for topics not yet subscribed
+DRAIN_LIMIT = 2.0  # s: longest the recorder takes, once told to stop, for queued messages
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -153,6 +154,21 @@ class Recorder:
                 f"{elapsed:.1f} s: " + ", ".join(parts))
 
 
+def drain(executor, bag: BagWriter, limit: float = DRAIN_LIMIT) -> None:
+    """Write what DDS already delivered to our readers before leaving.
+
+    A publisher that saw its messages acknowledged must find them in the bag, but they may
+    still wait in the readers' queues for their callback (a loaded machine, a burst). Spin
+    until a few turns in a row add nothing, at most ``limit`` s.
+    """
+    end = time.monotonic() + limit
+    idle = 0
+    while idle < 3 and time.monotonic() < end:
+        n = bag.message_count
+        executor.spin_once(timeout_sec=0.02)
+        idle = idle + 1 if bag.message_count == n else 0
+
+
 def steady_clock():
     from rclpy.clock import Clock, ClockType
 
@@ -219,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.max_duration and time.monotonic() - t0 >= args.max_duration:
                 break
             executor.spin_once(timeout_sec=0.05)
+        drain(executor, bag)
     except KeyboardInterrupt:
         pass
     finally:
