@@ -92,7 +92,10 @@ def main(argv: list[str] | None = None) -> int:
             break
         time.sleep(0.02)
     matched = all(p.get_subscription_count() >= args.subscribers for p in pubs.values())
-    time.sleep(0.2)  # discovery completes in both directions
+    # Our writers have matched the readers; a reader matches our writer when it has our
+    # announcement, which nothing here can observe, and a reader that matches late drops what
+    # came before. Give it a second (a loaded machine took more than the 0.2 s used before).
+    time.sleep(1.0)
 
     counts = dict.fromkeys(pubs, 0)
     odom, cmd = Odometry(), (TwistStamped() if args.stamped else Twist())
