@@ -20,7 +20,7 @@ def start(module: str, *args: str, env: dict, log: Path | None = None) -> subpro
                             stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
 
 
-def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 20.0) -> int:
     """Signal ``proc``, wait, kill if it hangs; returns its exit code."""
     if proc.poll() is None:
         try:

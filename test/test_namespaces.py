@@ -23,7 +23,8 @@ def test_two_robots_in_two_namespaces(ros_env, tmp_path):
                                log=tmp_path / f"{ns}_sim.log"))
         for sim in procs[1::2]:
             assert sim.wait(timeout=90) == 0
-        assert cap.wait_for(lambda: all(len(v) >= 1001 for v in cap.msgs.values()), 5)
+        # Acknowledged before the simulators left; our callbacks may still be behind.
+        assert cap.wait_for(lambda: all(len(v) >= 1001 for v in cap.msgs.values()), 30)
     finally:
         for p in procs:
             stop(p)

@@ -42,8 +42,10 @@ def run_lockstep(env, tmp_path, duration, *extra):
                 env=env, log=tmp_path / "sim.log")
     try:
         sim_rc = sim.wait(timeout=60 + 3 * duration)
+        # The simulator left once every reader acknowledged the last odometry; our reader's
+        # callbacks may still be behind.
         n = round(duration * 2000) + 1
-        cap.wait_for(lambda: len(cap.msgs["odom"]) >= n, 5.0)
+        assert cap.wait_for(lambda: len(cap.msgs["odom"]) >= n, 30.0), len(cap.msgs["odom"])
     finally:
         sim_rc = stop(sim)
         ctrl_rc = stop(ctrl, signal.SIGINT)
