@@ -58,6 +58,7 @@ STATE_FIELDS = (
 )
 _QUAT_TOL = 1e-2  # |q| within 1 +- this; float32 drivers are not exactly unit
 _WARN_PERIOD = 2.0  # s between repeated warnings of one kind
+_POSITION_MAX = CONTROLLER_SPEC["goal"].hi  # m: poses, like goals, within the declared range
 
 
 def odometry_fault(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[str, str] | None:
@@ -73,6 +74,10 @@ def odometry_fault(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[str
                     ("twist.twist.angular.z", t.angular.z)):
         if not math.isfinite(v):
             return name, f"odometry field {name} is {v}"
+    for name, v in (("pose.pose.position.x", p.x), ("pose.pose.position.y", p.y)):
+        if abs(v) > _POSITION_MAX:  # finite, but the law's arithmetic would overflow
+            return name, (f"odometry field {name} is {v:g}, beyond +-{_POSITION_MAX:g} m"
+                          " (the range of poses)")
     n = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
     if abs(n - 1.0) > _QUAT_TOL:
         return "orientation", (f"odometry pose.pose.orientation is not a unit quaternion"

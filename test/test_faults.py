@@ -148,6 +148,7 @@ def _is_stop(m):
     (dict(quat=(0.0, 0.0, 0.0, 0.0)), "not a unit quaternion"),
     (dict(quat=(0.0, 0.0, 0.5, 0.5)), "not a unit quaternion"),
     (dict(frame="map"), "header.frame_id is 'map'"),
+    (dict(x=1e300), "pose.pose.position.x is 1e+300, beyond"),  # the law would give NaN
 ])
 def test_bad_odometry_is_refused_with_one_stop(rig, bad, needle):
     rig.feed(10)
