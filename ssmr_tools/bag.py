@@ -469,6 +469,10 @@ def cmd_recover(args) -> int:
     writer, found = recover(files[0], out)
     counts = ", ".join(f"{t.name} {t.count}" for t in writer.topics.values())
     end = f"file cut short ({found.stopped})" if found.stopped else "file was complete"
+    if found.damaged:
+        end += f"; {found.damaged} damaged chunk(s) left out"
+    if found.untyped:
+        end += f"; {found.untyped} topic(s) left out, their type was in a lost chunk"
     print(f"ssmr_bag: {out}: recovered {writer.message_count} messages ({counts}); {end}")
     return 0
 

@@ -22,8 +22,8 @@ from typing import Any
 
 import yaml
 from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 #: rosbag2's MCAP plugin default chunk size (mcap::McapWriterOptions, 768 KiB).
@@ -313,36 +313,49 @@ class BagWriter:
 
 @dataclass
 class Salvaged:
-    """What :func:`salvage` found: the records of every complete chunk, and why it stopped."""
+    """What :func:`salvage` found: the records of every sound chunk, and why it stopped."""
 
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
     messages: list[Message] = field(default_factory=list)
     stopped: str = ""  # empty if the file ended with its footer
+    damaged: int = 0  # chunks dropped: their CRC did not match, or they did not parse
+    untyped: int = 0  # channels left out by recover(): their schema was in a lost chunk
 
 
 def salvage(path: str | Path) -> Salvaged:
-    """Read an MCAP file front to back, keeping what is complete and CRC-valid.
+    """Read an MCAP file front to back, keeping the records of the chunks whose CRC holds.
 
-    A file cut short by a hard kill ends inside a chunk (or its message index): every record
-    before that one is kept, the partial one is dropped.
+    A file cut short by a hard kill ends inside a chunk (or its message index): every chunk
+    before it is kept, the partial one is dropped. A damaged chunk (a flipped bit) is dropped
+    and the reading goes on. Records outside the chunks are not kept: they carry no CRC, and
+    a flipped bit can turn any of them into a "message" (a message index, say); ours and
+    rosbag2's files keep every schema, channel and message in chunks.
     """
     out = Salvaged()
     with open(path, "rb") as f:
-        reader = StreamReader(f, validate_crcs=True, record_size_limit=1 << 32)
+        reader = StreamReader(f, emit_chunks=True, record_size_limit=1 << 32)
         try:
-            # A chunk's records come out only once the whole chunk was read (and its CRC
-            # checked), so a chunk cut short yields nothing and ends the loop.
             for rec in reader.records:
-                if isinstance(rec, Schema):
-                    out.schemas.setdefault(rec.id, rec)
-                elif isinstance(rec, Channel):
-                    out.channels.setdefault(rec.id, rec)
-                elif isinstance(rec, Message):
-                    out.messages.append(rec)
+                if not isinstance(rec, Chunk):
+                    continue
+                try:
+                    records = breakup_chunk(rec, validate_crc=True)
+                except (McapError, ValueError, struct.error, EOFError, LookupError):
+                    # CRCValidationError is a ValueError; a chunk without a CRC (0) can be
+                    # short of its own records' lengths.
+                    out.damaged += 1
+                    continue
+                for r in records:
+                    if isinstance(r, Schema):
+                        out.schemas.setdefault(r.id, r)
+                    elif isinstance(r, Channel):
+                        out.channels.setdefault(r.id, r)
+                    elif isinstance(r, Message):
+                        out.messages.append(r)
         except McapError as exc:
             out.stopped = type(exc).__name__ + (f": {exc}" if str(exc) else "")
-        except (ValueError, OSError, UnicodeDecodeError, struct.error) as exc:
+        except (ValueError, OSError, UnicodeDecodeError, struct.error, EOFError) as exc:
             out.stopped = f"{type(exc).__name__}: {exc}"
     return out
 
@@ -357,8 +370,11 @@ def recover(src_mcap: str | Path, out_dir: str | Path, *, chunk_size: int = DEFA
     try:
         for cid, ch in sorted(found.channels.items()):
             schema = found.schemas.get(ch.schema_id)
-            msgtype = schema.name if schema else "unknown/msg/Unknown"
-            definition = (schema.encoding, schema.data.decode()) if schema else ("", "")
+            if schema is None:  # its chunk was lost: the type of its messages is unknown
+                found.untyped += 1
+                continue
+            msgtype = schema.name
+            definition = (schema.encoding, schema.data.decode(errors="replace"))
             topics[cid] = w.add_topic(
                 ch.topic, msgtype, definition=definition,
                 offered_qos=load_qos(ch.metadata.get("offered_qos_profiles", "")),
