@@ -75,8 +75,9 @@ SIM_SPEC = Spec([
     Param("real_time_factor", 1.0, "sim time per wall time in real-time mode", **_POS, hi=1e3),
     Param("lockstep", False, "wait for the command answering each odometry before stepping",
           read_only=True),
-    Param("wait_subscribers", 1, "lock-step starts once odom has this many subscribers"
-          " (controller, recorder, ...), waiting at most 30 s", lo=0, hi=100, read_only=True),
+    Param("wait_subscribers", 1, "the run (lock-step or real time) starts once odom has this"
+          " many subscribers (controller, recorder, ...), waiting at most 30 s", lo=0, hi=100,
+          read_only=True),
     Param("lockstep_timeout", 1.0, "longest wait for a command in lock-step (wall s)", **_POS),
     Param("stamped", False, "take geometry_msgs/TwistStamped instead of Twist on cmd_vel",
           read_only=True),

@@ -60,6 +60,8 @@ class SimNode(Node):
         self.done = False
         self.stop_request = StopRequest()  # main() installs it: SIGINT/SIGTERM end the loops
         self.published = 0
+        self.truth_published = 0
+        self.clock_published = 0
         self.commands = 0
         self.rejected = 0
         self.timeouts = 0
@@ -81,6 +83,10 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, "odom", odom_qos)
         self.clock_pub = (self.create_publisher(Clock, "/clock", 10)
                           if v["publish_clock"] else None)
+        # The plant's true state with each odometry (no noise, no delay, no encoders), for
+        # recording and judging a run; only while somebody subscribes.
+        self.truth_pub = self.create_publisher(Odometry, "ground_truth", qos)
+        self._truth_listened = Listened(self.truth_pub)
         # Only the newest command matters to a driver.
         latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
         self._clock_listened = Listened(self.clock_pub) if self.clock_pub else False
@@ -91,6 +97,9 @@ class SimNode(Node):
         self._odom = Odometry()
         self._odom.header.frame_id = v["odom_frame"]
         self._odom.child_frame_id = v["base_frame"]
+        self._truth = Odometry()
+        self._truth.header.frame_id = v["odom_frame"]
+        self._truth.child_frame_id = v["base_frame"]
         self._clock_msg = Clock()
         self.get_logger().info(
             ("lock-step, " if self.lockstep else f"real time x{v['real_time_factor']:g}, ") +
@@ -166,10 +175,34 @@ class SimNode(Node):
         else:
             self.odom_pub.publish(m)
         self.published += 1
+        if self._truth_listened:
+            self._publish_truth()
         if self.clock_pub is not None and self._clock_listened:
             self._clock_msg.clock.sec = sec
             self._clock_msg.clock.nanosec = nsec
             self.clock_pub.publish(self._clock_msg)
+            self.clock_published += 1
+
+    def _publish_truth(self) -> None:
+        """``ground_truth``: the plant state now, stamped with the sim time now."""
+        st = self.driver.state
+        t = self.t_sim
+        sec = int(t)
+        nsec = min(int(round((t - sec) * 1e9)), 999_999_999)
+        m = self._truth
+        m.header.stamp.sec = sec
+        m.header.stamp.nanosec = nsec
+        pose = m.pose.pose
+        pose.position.x = st.X
+        pose.position.y = st.Y
+        pose.orientation.z = math.sin(0.5 * st.theta)
+        pose.orientation.w = math.cos(0.5 * st.theta)
+        tw = m.twist.twist
+        tw.linear.x = st.v_x
+        tw.linear.y = st.v_y
+        tw.angular.z = st.omega
+        self.truth_pub.publish(m)
+        self.truth_published += 1
 
     def _publish_blocking(self, msg) -> None:
         """Publish on the keep-all odometry writer, waiting while a slow reader catches up.
@@ -234,20 +267,26 @@ class SimNode(Node):
         d = self.params.values["duration"]
         return d > 0.0 and self.t_sim >= d - 1e-9
 
+    def wait_for_readers(self, executor: SingleThreadedExecutor, answerer: bool) -> None:
+        """Until odom has ``wait_subscribers`` subscribers (and, if ``answerer``, cmd_vel a
+        publisher), at most 30 s: no odometry is published before they listen."""
+        n = self.params.values["wait_subscribers"]
+        deadline = time.monotonic() + 30.0
+        while self.running() and time.monotonic() < deadline and (
+                self.odom_pub.get_subscription_count() < n
+                or (answerer and self.count_publishers("cmd_vel") == 0)):
+            executor.spin_once(timeout_sec=0.05)
+        # Our side has matched them; give their side a moment too, or a reader that matches
+        # late (volatile) starts after our first messages.
+        end = time.monotonic() + (0.25 if n or answerer else 0.0)
+        while self.running() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+
     def run_lockstep(self, executor: SingleThreadedExecutor) -> None:
         """Publish, wait for the answer, integrate; until ``duration`` or shutdown."""
         v = self.params.values
         # Start only once somebody listens and answers (bounded): no message is lost.
-        deadline = time.monotonic() + 30.0
-        while self.running() and time.monotonic() < deadline and (
-                self.odom_pub.get_subscription_count() < v["wait_subscribers"]
-                or self.count_publishers("cmd_vel") == 0):
-            executor.spin_once(timeout_sec=0.05)
-        # Our side has matched them; give their side a moment too, or a reader that matches
-        # late (volatile) starts after our first messages.
-        end = time.monotonic() + 0.25
-        while self.running() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+        self.wait_for_readers(executor, answerer=True)
         period = self.odom_period
         rtf = v["real_time_factor"]
         waiting = True  # False after a timeout: free-run in real time until commands return
@@ -294,6 +333,7 @@ class SimNode(Node):
         zero-order hold starts when the command arrived, not at the next period.
         """
         v = self.params.values
+        self.wait_for_readers(executor, answerer=False)
         period = self.odom_period
         rtf = v["real_time_factor"]
         start = self._run_start = time.perf_counter()
@@ -354,12 +394,16 @@ def main(args: list[str] | None = None) -> int:
         if not node.odom_pub.wait_for_all_acked(Duration(seconds=wait)) and not stop:
             node.get_logger().warning("a reader of odom did not acknowledge the last messages"
                                       f" within {wait:g} s")
+        for pub in (node.truth_pub, node.clock_pub):
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=1.0))
         node.get_logger().info(
             f"sim time {node.t_sim:.3f} s, {node.published} odometry, {node.commands}"
             f" commands, {node.timeouts} lock-step timeouts, {node.overruns} overruns"
             + (f", {node.lockstep_rate:.0f} steps per wall s" if node.lockstep else
                f", {node.run_wall or time.perf_counter() - node._run_start:.3f} wall s")
             + _latency_text(node.latencies)
+            + f"; published {node.truth_published} ground_truth, {node.clock_published} /clock"
             + (f"; stopped by {stop.signal}" if stop else ""))
     except ParameterError as exc:
         print(f"ssmr_sim: {exc}", file=sys.stderr)
