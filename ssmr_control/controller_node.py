@@ -114,6 +114,7 @@ class ControllerNode(Node):
         self.samples = 0
         self.saturated_samples = 0
         self.rejected = 0
+        self.sent = {"cmd_vel": 0, "controller_state": 0, "/diagnostics": 0}  # published
         self._pose: tuple[float, float] | None = None  # (X, Y) of the last valid odometry
         self._goal_checked = False  # the running goal was checked against a pose
         self._goal_fault: str | None = None  # why the start-up goal is refused
@@ -209,6 +210,7 @@ class ControllerNode(Node):
         if self.stamped:
             self._cmd.header.stamp = stamp if stamp is not None else self.get_clock().now().to_msg()
         self.cmd_pub.publish(self._cmd)
+        self.sent["cmd_vel"] += 1
 
     def _stop_once(self, stamp=None) -> None:
         """Command a stop unless one was the last thing sent; the next sample restarts."""
@@ -218,11 +220,13 @@ class ControllerNode(Node):
         self._last_stamp = None  # resume with a fresh oscillator and schedule
 
     def stop_robot(self) -> None:
-        """On the way out: a stop, unless nothing or a stop was the last command sent."""
+        """On the way out: a stop, unless nothing or a stop was the last command sent; then
+        until every reader (a driver, a recorder) has what we published, at most 0.5 s each."""
         if self.samples:
             self._stop_once()
-            # Bounded: a driver that is gone does not hold us up.
-            self.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
+        # Bounded: a driver that is gone does not hold us up.
+        for pub in (self.cmd_pub, self.state_pub, self.diag_pub):
+            pub.wait_for_all_acked(Duration(seconds=0.5))
 
     def _set_enabled(self, on: bool) -> None:
         self.enabled = on
@@ -295,6 +299,7 @@ class ControllerNode(Node):
             1.0 if out.kappa < 1.0 else 0.0, self._period_est,
         ]
         self.state_pub.publish(self._state)
+        self.sent["controller_state"] += 1
 
     def _on_goal(self, msg: PoseStamped) -> None:
         p = msg.pose.position
@@ -364,6 +369,7 @@ class ControllerNode(Node):
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
+        self.sent["/diagnostics"] += 1
 
 
 def main(args: list[str] | None = None) -> int:
@@ -392,7 +398,8 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if node is not None:
             print(f"ssmr_controller: {node.samples} samples, {node.saturated_samples} saturated,"
-                  f" {node.rejected} odometry refused"
+                  f" {node.rejected} odometry refused; published "
+                  + ", ".join(f"{n} {k}" for k, n in node.sent.items())
                   + (f"; stopped by {stop.signal}" if stop else ""), flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
