@@ -498,3 +498,29 @@ def show(res: dict) -> None:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+_held_domains: dict = {}
+
+
+def lock_domain(domains) -> int:
+    """A ROS_DOMAIN_ID of ``domains`` that no other process on this machine holds.
+
+    Each id is a lock file (``flock``, in the directory the tests use, $SSMR_DOMAIN_LOCKS or
+    /tmp/ssmr_ros_domains), held until this process ends: two benchmarks side by side never
+    see each other's nodes.
+    """
+    import fcntl
+
+    folder = Path(os.environ.get("SSMR_DOMAIN_LOCKS", "/tmp/ssmr_ros_domains"))
+    folder.mkdir(parents=True, exist_ok=True)
+    for domain in domains:
+        f = open(folder / f"{domain}.lock", "w")  # noqa: SIM115 - held until exit
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _held_domains[domain] = f
+        return domain
+    raise RuntimeError(f"every ROS domain of {domains} is held by another process ({folder})")
