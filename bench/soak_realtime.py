@@ -22,16 +22,21 @@ the three processes every ``--rss-period`` s. At the end, from the bag and the l
 2. **Completeness**: for every topic, messages recorded (the bag) = messages published (the
    nodes' own counts, printed when they end; the goals counted here); the recorder's own
    summary agrees with the bag; and each topic's sequence numbers run 1..N without a gap.
-3. **Memory**: RSS of each node over time, a least-squares slope per hour after the first
-   minute (or fifth of the run), flat if below ``--rss-slope-max`` MB/h. The recorder grows
-   by design: the MCAP writer keeps each chunk's index for the summary it writes at the end
-   (a chunk per ``--flush-interval``, 1 s); its slope is judged after subtracting that,
-   the index bytes per chunk measured in this run (:func:`index_bytes_per_chunk`).
+3. **Memory**: RSS of each node over time, least-squares slopes per hour after the first
+   minute and over the second half of the run; flat if the second half's is below
+   ``--rss-slope-max`` MB/h (before that, the DDS readers' history pools of the recorder,
+   ``--qos-depth`` 1000 per topic, are still filling: bounded, measured to level off). The
+   recorder also grows by design: the MCAP writer keeps each chunk's index for the summary
+   it writes at the end (a chunk per ``--flush-interval``, 1 s); its slope is judged after
+   subtracting that, the index bytes per chunk measured in this run
+   (:func:`index_bytes_per_chunk`).
 4. **Warnings**: no WARN or ERROR line in the nodes' logs during the run (from the first
    odometry to the last), and no traceback. Those after the last odometry are listed apart:
    the controller's "no odometry" once the simulator has ended is what it must say.
 
 Exit code 0 if all four hold. ROS_DOMAIN_ID: the first free one of 140-179 (a lock file).
+What the run leaves (the bag, the logs, ``run.json``) stays in ``--out``; ``--analyze DIR``
+judges such a run again without running it.
 """
 
 from __future__ import annotations
@@ -367,21 +372,26 @@ def index_bytes_per_chunk(chunks: int = 500) -> float:
     return sum(d.size_diff for d in after.compare_to(before, "filename")) / chunks
 
 
-def rss_slopes(rss: dict, warmup: float, slope_max: float, expected: dict) -> dict:
-    """Per node: RSS figures, the slope after ``warmup`` (MB/h), and whether it is flat once
-    the ``expected`` growth (MB/h, by design) is taken off."""
+def _slope(a: np.ndarray, t_from: float) -> float | None:
+    late = a[a[:, 0] >= t_from]
+    return float(np.polyfit(late[:, 0] / 3600.0, late[:, 1], 1)[0]) if len(late) >= 3 else None
+
+
+def rss_slopes(rss: dict, warmup: float, half: float, slope_max: float,
+               expected: dict) -> dict:
+    """Per node: RSS figures, slopes (MB/h) after ``warmup`` and after ``half`` s, and
+    whether the latter is flat once the ``expected`` growth (MB/h, by design) is taken off."""
     out = {}
     for name, samples in rss.items():
         a = np.array(samples).reshape(-1, 2)
-        late = a[a[:, 0] >= warmup]
-        slope = (float(np.polyfit(late[:, 0] / 3600.0, late[:, 1], 1)[0])
-                 if len(late) >= 3 else None)
+        slope, late = _slope(a, warmup), _slope(a, half)
         by_design = expected.get(name, 0.0)
         out[name] = {"samples": len(a), "start_mb": float(a[0, 1]) if len(a) else None,
                      "end_mb": float(a[-1, 1]) if len(a) else None,
                      "max_mb": float(a[:, 1].max()) if len(a) else None,
-                     "slope_mb_per_h": slope, "expected_mb_per_h": by_design,
-                     "flat": slope is not None and abs(slope - by_design) <= slope_max}
+                     "slope_mb_per_h": slope, "second_half_slope_mb_per_h": late,
+                     "expected_mb_per_h": by_design,
+                     "flat": late is not None and abs(late - by_design) <= slope_max}
     return out
 
 
@@ -416,24 +426,35 @@ def main() -> int:
                     help="run directory (default runs/soak_realtime_<time>); must not exist")
     ap.add_argument("--json", type=Path, default=None,
                     help="default bench/results/soak_realtime_<minutes>min.json")
+    ap.add_argument("--analyze", type=Path, metavar="DIR",
+                    help="judge the run in DIR (its run.json, bag and logs) without running")
     args = ap.parse_args()
     if args.minutes <= 0 or args.goal_period <= 0:
         ap.error("--minutes and --goal-period must be > 0")
-    out = args.out or ROOT / "runs" / time.strftime("soak_realtime_%Y%m%d-%H%M%S")
-    if out.exists():
-        ap.error(f"{out} exists")
-    out.mkdir(parents=True)
-    json_path = args.json or ROOT / "bench" / "results" / f"soak_realtime_{args.minutes:g}min.json"
-    domain = lock_domain(range(140, 180))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
-    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     info = machine()
-    print(f"soak_realtime: {args.minutes:g} min, goals every {args.goal_period:g} s within"
-          f" {args.goal_radius:g} m, {args.config.name}, ROS_DOMAIN_ID {domain}, out {out}",
-          flush=True)
-
-    r = run(args, out, env)
+    if args.analyze:
+        out = args.analyze
+        saved = json.loads((out / "run.json").read_text())
+        r = {**saved, "logs": {k: Path(v) for k, v in saved["logs"].items()}}
+        args.minutes, args.goal_period = saved["minutes"], saved["goal_period"]
+    else:
+        out = args.out or ROOT / "runs" / time.strftime("soak_realtime_%Y%m%d-%H%M%S")
+        if out.exists():
+            ap.error(f"{out} exists")
+        out.mkdir(parents=True)
+        domain = lock_domain(range(140, 180))
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONPATH=str(ROOT),
+                   PYTHONUNBUFFERED="1")
+        os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        print(f"soak_realtime: {args.minutes:g} min, goals every {args.goal_period:g} s within"
+              f" {args.goal_radius:g} m, {args.config.name}, ROS_DOMAIN_ID {domain}, out {out}",
+              flush=True)
+        r = run(args, out, env)
+        (out / "run.json").write_text(json.dumps(
+            {**r, "logs": {k: str(v) for k, v in r["logs"].items()}, "minutes": args.minutes,
+             "goal_period": args.goal_period}) + "\n")
+    json_path = args.json or ROOT / "bench" / "results" / f"soak_realtime_{args.minutes:g}min.json"
 
     values = load_node_params([args.config], "ssmr_controller")
     pos_tol, head_tol, tol_src = goal_tolerances(values)
@@ -454,7 +475,9 @@ def main() -> int:
     warmup = min(60.0, 0.2 * args.minutes * 60.0)
     per_chunk = index_bytes_per_chunk()
     index_mb_per_h = chunks / (r["wall_s"] / 3600.0) * per_chunk / 1e6
-    memory = rss_slopes(r["rss"], warmup, args.rss_slope_max, {"ssmr_record": index_mb_per_h})
+    half = 0.5 * args.minutes * 60.0
+    memory = rss_slopes(r["rss"], warmup, half, args.rss_slope_max,
+                        {"ssmr_record": index_mb_per_h})
     warns, warns_after = warnings_in(r["logs"], r["wall0"], r["wall1"])
     checks = {
         "every goal reached": reached == len(judged) == len(r["goals"]) and len(judged) > 0,
@@ -496,9 +519,10 @@ def main() -> int:
         print(f"{x['topic']:<20} {x['published']:>10} {x['recorded']:>10}"
               f" {x['recorder_summary'] or '-':>10}  {x['sequences_1_to_n']}")
     for name, m in memory.items():
-        slope = m["slope_mb_per_h"]
+        slope, late = m["slope_mb_per_h"], m["second_half_slope_mb_per_h"]
         print(f"RSS {name:<16} {m['start_mb']:.1f} -> {m['end_mb']:.1f} MB (max {m['max_mb']:.1f}),"
-              f" slope {'-' if slope is None else f'{slope:+.2f}'} MB/h after {warmup:.0f} s"
+              f" slope {'-' if slope is None else f'{slope:+.2f}'} MB/h after {warmup:.0f} s,"
+              f" {'-' if late is None else f'{late:+.2f}'} MB/h over the second half"
               + (f" (the chunk index: {m['expected_mb_per_h']:+.2f} MB/h, {chunks} chunks of"
                  f" {per_chunk:.0f} B)" if m["expected_mb_per_h"] else ""))
     print(f"warnings during the run: {len(warns)}" + "".join(f"\n  {w}" for w in warns[:20]))
