@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from .params import Spec
+from .yaml_params import read_yaml
 
 USAGE_EXIT = 2  # bad command line, bad parameter: as argparse and the nodes' ParameterError
 
@@ -89,6 +90,10 @@ def check_argv(prog: str, argv: list[str], summary: str, spec: Spec) -> None:
         if not path.is_file():
             why = "is a directory" if path.is_dir() else "no such file"
             raise UsageError(f"--params-file {f}: {why}")
+        try:  # a file that is no YAML at all: one line here, not rcl's error and a traceback
+            read_yaml(path)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
 
 
 def fail(prog: str, text: str) -> None:

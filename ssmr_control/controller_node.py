@@ -16,8 +16,12 @@ remapping work.
 Safety: odometry with NaN/Inf, a bad quaternion or another frame is refused with a
 throttled warning and answered with a stop (once); no odometry for ``odom_timeout``
 (wall clock) also stops; a stamp going backwards or a gap over ``max_period`` restarts the
-oscillator instead of integrating a negative or huge period. SIGINT or SIGTERM ends it in
-order, with a last stop on ``cmd_vel`` and exit code 0.
+oscillator instead of integrating a negative or huge period. A goal farther than
+``max_goal_distance`` from the current pose is refused (``goal_pose`` with a warning, a
+``goal`` parameter change by the on-set callback, with the reason); the goal of the
+parameter file is checked against the first odometry, and if it is too far the controller
+commands one stop and nothing else (diagnostics ERROR) until a goal within reach is set.
+SIGINT or SIGTERM ends it in order, with a last stop on ``cmd_vel`` and exit code 0.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -57,6 +62,7 @@ STATE_FIELDS = (
 )
 _QUAT_TOL = 1e-2  # |q| within 1 +- this; float32 drivers are not exactly unit
 _WARN_PERIOD = 2.0  # s between repeated warnings of one kind
+_POSITION_MAX = CONTROLLER_SPEC["goal"].hi  # m: poses, like goals, within the declared range
 
 
 def odometry_fault(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[str, str] | None:
@@ -72,6 +78,10 @@ def odometry_fault(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[str
                     ("twist.twist.angular.z", t.angular.z)):
         if not math.isfinite(v):
             return name, f"odometry field {name} is {v}"
+    for name, v in (("pose.pose.position.x", p.x), ("pose.pose.position.y", p.y)):
+        if abs(v) > _POSITION_MAX:  # finite, but the law's arithmetic would overflow
+            return name, (f"odometry field {name} is {v:g}, beyond +-{_POSITION_MAX:g} m"
+                          " (the range of poses)")
     n = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
     if abs(n - 1.0) > _QUAT_TOL:
         return "orientation", (f"odometry pose.pose.orientation is not a unit quaternion"
@@ -108,6 +118,14 @@ class ControllerNode(Node):
         self.samples = 0
         self.saturated_samples = 0
         self.rejected = 0
+        self.sent = {"cmd_vel": 0, "controller_state": 0, "/diagnostics": 0}  # published
+        self._pose: tuple[float, float] | None = None  # (X, Y) of the last valid odometry
+        self._goal_checked = False  # the running goal was checked against a pose
+        self._goal_fault: str | None = None  # why the start-up goal is refused
+        # Added after the guard's callback, so called before it (rclpy calls the last added
+        # first): a goal too far is refused before the guard takes the change.
+        self.add_on_set_parameters_callback(self._check_goal_distance)
+        self.add_post_set_parameters_callback(self._goal_set)
 
         # Real time: the newest command only; lock-step: every one, for a recorder.
         cmd_type = TwistStamped if self.stamped else Twist
@@ -154,6 +172,43 @@ class ControllerNode(Node):
         self.marker_pub.publish(goal_markers(self, self.params.values["odom_frame"], p.goal,
                                              p.position_bound(), stamp))
 
+    def _goal_too_far(self, goal, limit: float) -> str | None:
+        """Why ``goal`` is farther than ``limit`` from the current pose; None if it is not,
+        if ``limit`` is 0 (off) or if no pose is known yet."""
+        if limit <= 0.0 or self._pose is None:
+            return None
+        x, y = self._pose
+        d = math.hypot(goal[0] - x, goal[1] - y)
+        if not d > limit:
+            return None
+        return (f"[{goal[0]:g}, {goal[1]:g}] is {d:.3g} m from the current pose ({x:.3g}, {y:.3g}),"
+                f" farther than max_goal_distance = {limit:g} m")
+
+    def _check_goal_distance(self, params) -> SetParametersResult:
+        """On-set callback: refuse a new ``goal`` too far from the current pose."""
+        new = {p.name: p.value for p in params}
+        if "goal" not in new:
+            return SetParametersResult(successful=True)
+        try:
+            goal = [float(v) for v in new["goal"]]
+            limit = float(new.get("max_goal_distance", self.params.values["max_goal_distance"]))
+        except (TypeError, ValueError):
+            return SetParametersResult(successful=True)  # the guard refuses it, and says why
+        if len(goal) != 3 or not all(math.isfinite(v) for v in (*goal, limit)):
+            return SetParametersResult(successful=True)  # likewise
+        why = self._goal_too_far(goal, limit)
+        if why is None:
+            return SetParametersResult(successful=True)
+        reason = str(ParameterError("goal", why))
+        self.get_logger().warning(f"refused: {reason}")
+        return SetParametersResult(successful=False, reason=reason)
+
+    def _goal_set(self, params) -> None:
+        """Post-set callback: a goal was accepted; with no pose yet, it is checked later."""
+        if any(p.name == "goal" for p in params):
+            self._goal_fault = None
+            self._goal_checked = self._pose is not None
+
     # -- helpers -------------------------------------------------------------------------
     def _warn(self, kind: str, text: str) -> None:
         now = time.monotonic()
@@ -168,6 +223,7 @@ class ControllerNode(Node):
         if self.stamped:
             self._cmd.header.stamp = stamp if stamp is not None else self.get_clock().now().to_msg()
         self.cmd_pub.publish(self._cmd)
+        self.sent["cmd_vel"] += 1
 
     def _stop_once(self, stamp=None) -> None:
         """Command a stop unless one was the last thing sent; the next sample restarts."""
@@ -177,11 +233,13 @@ class ControllerNode(Node):
         self._last_stamp = None  # resume with a fresh oscillator and schedule
 
     def stop_robot(self) -> None:
-        """On the way out: a stop, unless nothing or a stop was the last command sent."""
+        """On the way out: a stop, unless nothing or a stop was the last command sent; then
+        until every reader (a driver, a recorder) has what we published, at most 0.5 s each."""
         if self.samples:
             self._stop_once()
-            # Bounded: a driver that is gone does not hold us up.
-            self.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
+        # Bounded: a driver that is gone does not hold us up.
+        for pub in (self.cmd_pub, self.state_pub, self.diag_pub):
+            pub.wait_for_all_acked(Duration(seconds=0.5))
 
     def _set_enabled(self, on: bool) -> None:
         self.enabled = on
@@ -203,6 +261,18 @@ class ControllerNode(Node):
             return
         self._fault = None
         self._odom_stamp = msg.header.stamp
+        pos = msg.pose.pose.position
+        self._pose = (pos.x, pos.y)
+        if not self._goal_checked:  # the goal of the parameter file, at the first odometry
+            self._goal_checked = True
+            why = self._goal_too_far(self.params.obj.goal, self.params.values["max_goal_distance"])
+            if why is not None:
+                self._goal_fault = (f"goal {why}: not moving until a goal within"
+                                    " max_goal_distance is set")
+                self.get_logger().error(self._goal_fault)
+        if self._goal_fault is not None:
+            self._stop_once(msg.header.stamp)
+            return
         if not self.enabled:
             return
         st = msg.header.stamp
@@ -224,7 +294,6 @@ class ControllerNode(Node):
                     0.9 * self._period_est + 0.1 * dt)
         self._last_stamp = t
         q = msg.pose.pose.orientation
-        pos = msg.pose.pose.position
         out = stab.compute(pos.x, pos.y, yaw_from_quaternion(q.x, q.y, q.z, q.w),
                            self._period_est or None)
         self._publish_cmd(out.v_x, out.omega, st)
@@ -244,6 +313,7 @@ class ControllerNode(Node):
             1.0 if out.kappa < 1.0 else 0.0, self._period_est, float(out.mode),
         ]
         self.state_pub.publish(self._state)
+        self.sent["controller_state"] += 1
 
     def _on_goal(self, msg: PoseStamped) -> None:
         p = msg.pose.position
@@ -262,6 +332,10 @@ class ControllerNode(Node):
             self._warn("goal quat", "goal_pose orientation is a zero quaternion: ignored")
             return
         goal = [p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)]
+        why = self._goal_too_far(goal, self.params.values["max_goal_distance"])
+        if why is not None:
+            self._warn("goal far", f"goal_pose {why}: refused, the running goal stays")
+            return
         result = self.set_parameters([Parameter("goal", value=goal)])[0]
         if result.successful:
             self.stab.reset()  # also when the same goal is sent again
@@ -287,6 +361,8 @@ class ControllerNode(Node):
         age = time.monotonic() - self._last_rx if self._got_odom else math.inf
         if self._fault:
             level, text = DiagnosticStatus.ERROR, self._fault
+        elif self._goal_fault:
+            level, text = DiagnosticStatus.ERROR, self._goal_fault
         elif not self._got_odom or age > self.params.values["odom_timeout"]:
             level, text = DiagnosticStatus.WARN, "no recent odometry: stopped"
         elif not self.enabled:
@@ -309,6 +385,7 @@ class ControllerNode(Node):
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
+        self.sent["/diagnostics"] += 1
 
 
 def main(args: list[str] | None = None) -> int:
@@ -333,7 +410,8 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if node is not None:
             print(f"ssmr_controller: {node.samples} samples, {node.saturated_samples} saturated,"
-                  f" {node.rejected} odometry refused"
+                  f" {node.rejected} odometry refused; published "
+                  + ", ".join(f"{n} {k}" for k, n in node.sent.items())
                   + (f"; stopped by {stop.signal}" if stop else ""), flush=True)
             node.destroy_node()
         rclpy.try_shutdown()

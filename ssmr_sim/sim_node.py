@@ -72,6 +72,8 @@ class SimNode(Node):
         self.done = False
         self.stop_request = StopRequest()  # main() installs it: SIGINT/SIGTERM end the loops
         self.published = 0
+        self.truth_published = 0
+        self.clock_published = 0
         self.commands = 0
         self.rejected = 0
         self.timeouts = 0
@@ -89,6 +91,11 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, "odom", ros_qos.odom_pub(self.lockstep))
         self.clock_pub = (self.create_publisher(Clock, "/clock", ros_qos.clock_pub(self.lockstep))
                           if self._publishes_clock(v) else None)
+        # The plant's true state with each odometry (no noise, no delay, no encoders), for
+        # recording and judging a run; only while somebody subscribes.
+        self.truth_pub = self.create_publisher(Odometry, "ground_truth",
+                                               ros_qos.odom_pub(self.lockstep))
+        self._truth_listened = Listened(self.truth_pub)
         self._clock_listened = Listened(self.clock_pub) if self.clock_pub else False
         self._cmd_sub = None
         self._subscribe_cmd()
@@ -106,6 +113,9 @@ class SimNode(Node):
         self._odom = Odometry()
         self._odom.header.frame_id = v["odom_frame"]
         self._odom.child_frame_id = v["base_frame"]
+        self._truth = Odometry()
+        self._truth.header.frame_id = v["odom_frame"]
+        self._truth.child_frame_id = v["base_frame"]
         self._clock_msg = Clock()
         self.get_logger().info(
             ("lock-step, " if self.lockstep else f"real time x{v['real_time_factor']:g}, ") +
@@ -206,6 +216,7 @@ class SimNode(Node):
         if self.clock_pub is not None and self._clock_listened:
             self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = self._split(self.t_sim)
             self.clock_pub.publish(self._clock_msg)
+            self.clock_published += 1
         sec, nsec = self._split(t)
         m = self._odom
         m.header.stamp.sec = sec
@@ -229,6 +240,8 @@ class SimNode(Node):
         else:
             self.odom_pub.publish(m)
         self.published += 1
+        if self._truth_listened:
+            self._publish_truth()
         self._publish_views(t, m.header.stamp, st.X, st.Y, st.theta)
 
     def _publish_views(self, t: float, stamp, x: float, y: float, theta: float) -> None:
@@ -246,6 +259,27 @@ class SimNode(Node):
             self._next_marker = t + 1.0 / v["marker_rate"]
         else:
             self._markers.add_point(x, y)
+
+    def _publish_truth(self) -> None:
+        """``ground_truth``: the plant state now, stamped with the sim time now."""
+        st = self.driver.state
+        t = self.t_sim
+        sec = int(t)
+        nsec = min(int(round((t - sec) * 1e9)), 999_999_999)
+        m = self._truth
+        m.header.stamp.sec = sec
+        m.header.stamp.nanosec = nsec
+        pose = m.pose.pose
+        pose.position.x = st.X
+        pose.position.y = st.Y
+        pose.orientation.z = math.sin(0.5 * st.theta)
+        pose.orientation.w = math.cos(0.5 * st.theta)
+        tw = m.twist.twist
+        tw.linear.x = st.v_x
+        tw.linear.y = st.v_y
+        tw.angular.z = st.omega
+        self.truth_pub.publish(m)
+        self.truth_published += 1
 
     def _publish_blocking(self, msg) -> None:
         """Publish on the keep-all odometry writer, waiting while a slow reader catches up.
@@ -471,12 +505,16 @@ def main(args: list[str] | None = None) -> int:
         if not node.odom_pub.wait_for_all_acked(Duration(seconds=wait)) and not stop:
             node.get_logger().warning("a reader of odom did not acknowledge the last messages"
                                       f" within {wait:g} s")
+        for pub in (node.truth_pub, node.clock_pub):
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=1.0))
         node.get_logger().info(
             f"sim time {node.t_sim:.3f} s, {node.published} odometry, {node.commands}"
             f" commands, {node.timeouts} lock-step timeouts, {node.overruns} overruns"
             + (f", {node.lockstep_rate:.0f} steps per wall s" if node.lockstep else
                f", {node.run_wall or time.perf_counter() - node._run_start:.3f} wall s")
             + _latency_text(node.latencies)
+            + f"; published {node.truth_published} ground_truth, {node.clock_published} /clock"
             + (f"; stopped by {stop.signal}" if stop else ""))
     except ParameterError as exc:
         print(f"ssmr_sim: {exc}", file=sys.stderr)
