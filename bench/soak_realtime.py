@@ -15,8 +15,8 @@ the three processes every ``--rss-period`` s. At the end, from the bag and the l
 1. **Goals**: each goal reached within the tolerances before the next one, judged on the
    ground truth (the simulator's ``ground_truth`` topic, recorded): position and heading
    error inside from some time on until the next goal (the settle time is reported). The
-   tolerances are the controller's: a goal-hold tolerance parameter if the controller
-   declares one (any parameter named ``*tolerance*``: see :func:`goal_tolerances`), else
+   tolerances are the controller's: with its goal hold on, 1 cm and 0.01 rad on the ground
+   truth (see :func:`goal_tolerances`), else
    the paper's ultimate bounds, ``|theta~| <= epsilon1`` and the position bound (46) of
    ``ControllerParams.position_bound()``.
 2. **Completeness**: for every topic, messages recorded (the bag) = messages published (the
@@ -65,7 +65,7 @@ from bench_core import lock_domain, machine  # noqa: E402
 
 from ssmr_common.angles import wrap, yaw_from_quaternion  # noqa: E402
 from ssmr_common.yaml_params import load_node_params  # noqa: E402
-from ssmr_control.params import CONTROLLER_SPEC, ControllerParams  # noqa: E402
+from ssmr_control.params import ControllerParams  # noqa: E402
 
 CONFIG = ROOT / "config" / "minitracker.yaml"
 TOPICS = ("odom", "ground_truth", "cmd_vel", "goal_pose", "controller_state", "/clock",
@@ -73,30 +73,25 @@ TOPICS = ("odom", "ground_truth", "cmd_vel", "goal_pose", "controller_state", "/
 NODES = ("ssmr_sim", "ssmr_controller", "ssmr_record")
 
 
+#: With the goal hold on, a goal is reached within these on the ground truth (issue 10's
+#: "ends within 1 cm and 0.01 rad": the hold's own tolerance is judged on noisy odometry).
+HELD_POSITION, HELD_HEADING = 0.01, 0.01
+
+
 def goal_tolerances(values: dict) -> tuple[float, float, str]:
     """(position m, heading rad, where from) that a goal must be reached within.
 
-    The controller's goal-hold tolerances when it declares them: a parameter whose name has
-    ``tolerance`` in it; a pair ``[position, heading]``, or two parameters, one naming the
-    position (``position``, ``xy``, ``distance``), one the heading (``heading``, ``yaw``,
-    ``theta``, ``angle``); a single number is the position tolerance. What is not declared
-    comes from the paper's ultimate bounds: epsilon1 (45) and the position bound (46).
+    With the controller's goal hold on (``goal_tolerance``): 1 cm and 0.01 rad on the ground
+    truth. Without it: the paper's ultimate bounds, epsilon1 (45) and the position bound (46).
     """
     ctrl = ControllerParams.from_dict(values, strict=False)
-    pos, head = ctrl.position_bound(), ctrl.epsilon[0]
-    src_pos, src_head = "position_bound() (46)", "epsilon[0] (45)"
-    for name in CONTROLLER_SPEC.params:
-        if "tolerance" not in name:
-            continue
-        v = values.get(name, CONTROLLER_SPEC[name].default)
-        low = name.lower()
-        if isinstance(v, (list, tuple)) and len(v) == 2:
-            (pos, head), src_pos, src_head = v, f"{name}[0]", f"{name}[1]"
-        elif any(k in low for k in ("heading", "yaw", "theta", "angle")):
-            head, src_head = float(v), name
-        elif isinstance(v, (int, float)) and not isinstance(v, bool):
-            pos, src_pos = float(v), name
-    return float(pos), float(head), f"position: {src_pos}, heading: {src_head}"
+    if ctrl.holds:
+        xy, yaw = ctrl.goal_tolerance
+        return HELD_POSITION, HELD_HEADING, (
+            f"the goal hold (goal_tolerance [{xy:g}, {yaw:g}] on the odometry): 1 cm and"
+            " 0.01 rad on the ground truth")
+    return (float(ctrl.position_bound()), float(ctrl.epsilon[0]),
+            "position: position_bound() (46), heading: epsilon[0] (45)")
 
 
 class Operator:

@@ -6,8 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from ssmr_common.params import Param, Spec
-from ssmr_control.params import CONTROLLER_SPEC, ControllerParams
+from ssmr_control.params import ControllerParams
 
 from conftest import ROOT
 
@@ -22,17 +21,10 @@ def test_tolerances_are_the_paper_bounds_without_a_hold_parameter():
     assert "position_bound" in src and "epsilon[0]" in src
 
 
-@pytest.mark.parametrize("params,want", [
-    ([Param("goal_tolerance", [0.02, 0.03], "hold: [position, heading]", length=2)],
-     (0.02, 0.03)),
-    ([Param("xy_goal_tolerance", 0.04, "m"), Param("yaw_goal_tolerance", 0.06, "rad")],
-     (0.04, 0.06)),
-    ([Param("goal_tolerance", 0.01, "m")], (0.01, 0.05)),
-])
-def test_a_goal_hold_tolerance_parameter_is_picked_up(monkeypatch, params, want):
-    monkeypatch.setattr(soak, "CONTROLLER_SPEC", Spec([*CONTROLLER_SPEC, *params]))
-    pos, head, _ = soak.goal_tolerances({})
-    assert (pos, head) == pytest.approx(want)
+def test_with_the_goal_hold_a_goal_is_reached_within_1_cm_and_10_mrad():
+    pos, head, src = soak.goal_tolerances({"goal_tolerance": [0.005, 0.005],
+                                          "reengage_tolerance": [0.03, 0.05]})
+    assert (pos, head) == (0.01, 0.01) and "goal_tolerance [0.005, 0.005]" in src
 
 
 def test_goals_are_judged_on_their_own_window():
