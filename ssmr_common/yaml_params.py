@@ -86,6 +86,15 @@ def fully_qualified(node: str, namespace: str = "/") -> str:
     return f"{ns}/{node.strip('/')}"
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, plus ``!!python/tuple`` read as a list: launch_ros writes its
+    temporary parameter files with ``yaml.dump``, tuples tagged so, and rcl takes them."""
+
+
+_Loader.add_constructor("tag:yaml.org,2002:python/tuple",
+                        lambda loader, node: loader.construct_sequence(node))
+
+
 def read_yaml(path: str | Path) -> Any:
     """The YAML document in ``path``; ValueError with a one-line message if it cannot be read."""
     try:
@@ -95,7 +104,7 @@ def read_yaml(path: str | Path) -> Any:
     except UnicodeDecodeError as exc:
         raise ValueError(f"parameter file {path} is not UTF-8 text (byte {exc.start})") from None
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a safe loader
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -25,6 +25,6 @@ def test_enforced_security_without_keys_refuses_to_start(ros_env, tmp_path, modu
     assert p.returncode == 2, p.stdout + p.stderr
     assert "Traceback" not in p.stderr
     lines = [x for x in p.stderr.splitlines() if x.strip()]
-    assert len(lines) == 1 and lines[0].startswith(f"{prog}: cannot start ROS:"), p.stderr
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error: cannot start ROS:"), p.stderr
     assert "SECURITY ERROR" in lines[0]
     assert str(tmp_path / "keystore" / "enclaves" / "ssmr" / "x") in lines[0]
