@@ -32,8 +32,9 @@ SCRIPTS = {
     "recorder": ("bench_recorder.py", ["--duration", "10", "--baseline", "--search", "2000",
                                        "4000", "8000", "16000", "--search-duration", "5"]),
     "soak": ("soak.py", ["--minutes", "0.5"]),
-    "sweep": ("bench_sweep.py", ["--runs", "96", "--duration", "2", "--tiny", "1000",
+    "sweep": ("bench_sweep.py", ["--runs", "1000", "--duration", "10", "--tiny", "1000",
                                  "--trials", "8"]),
+    "peers": ("bench_peers.py", ["--seeds", "8", "--ablation"]),
     "realtime": ("bench_realtime.py", ["--seconds", "5"]),
     "cmd_qos": ("bench_cmd_qos.py", ["--seconds", "10"]),
 }
@@ -121,10 +122,13 @@ def headlines(name: str, data: dict) -> list[tuple[str, str, str]]:
                              f"{e['ratio_to_coulomb_exact']:.2f}x the time of coulomb_exact"))
         for k, e in data["closed_loop"].items():
             if isinstance(e, dict) and "realtime_multiple" in e:
-                rows.append((f"closed loop {k} (x real time)", f"{e['realtime_multiple']:.1f}",
-                             f"{e['s']['cpu_median']:.3f} s CPU, {e['s']['wall_median']:.3f} s"
-                             f" wall ({e['realtime_multiple_wall']:.1f}x) for 10 s"
-                             + (" (target >= 100x)" if k.endswith("continuous") else "")))
+                target = {"paper_gamma8_continuous": " (target >= 2000x)",
+                          "minitracker_20s": " (target >= 1000x)"}.get(k, "")
+                rows.append((f"closed loop {k}, compiled (x real time)",
+                             f"{e['realtime_multiple']:.0f}",
+                             f"{1e3 * e['compiled_s']['cpu_median']:.2f} ms CPU; plain Python "
+                             f"{e['plain_realtime_multiple']:.1f}x: {e['speedup']:.1f}x faster,"
+                             f" identical rows {e['bit_identical']}" + target))
         cm = data.get("compiled", {})
         for k, e in cm.get("plant", {}).items():
             rows.append((f"plant step {k}, numba (steps/s)", f"{e['steps_per_s']:.0f}",
@@ -187,6 +191,14 @@ def headlines(name: str, data: dict) -> list[tuple[str, str, str]]:
                          f"{best['ssmr_record']['/odom'] or 0:g}",
                          (f"bare subscriber {bare or 0:g} Hz; " if "bare_subscriber" in best
                           else "") + f"tried {tried} Hz, Odometry + Twist each"))
+    elif name == "peers":
+        for cond, v in data["verdicts"].items():
+            every = min(k for name_, k in v.items() if name_ not in ("runs",
+                        "turn-drive-turn recovers"))
+            rows.append((f"stabilizer vs turn-drive-turn, {cond}: runs meeting every criterion",
+                         f"{every}/{v['runs']}",
+                         "turn-drive-turn recovers from a push: "
+                         f"{v.get('turn-drive-turn recovers', '-')}"))
     elif name == "sweep":
         base = data["serial"]["runs_per_s"]
         for k, label in (("1", "1 worker"), ("2", "2 workers"), ("2_batch1", "2 workers, 1 run/task")):
@@ -242,19 +254,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", choices=list(SCRIPTS), metavar="NAME")
     ap.add_argument("--skip", nargs="+", choices=list(SCRIPTS), default=[], metavar="NAME")
     ap.add_argument("--out", type=Path, default=BENCH / "results")
+    ap.add_argument("--summary-only", action="store_true",
+                    help="run nothing: the table again from the JSON of the last run_all")
     args = ap.parse_args(argv)
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     names = [n for n in (args.only or SCRIPTS) if n not in args.skip]
-    summary = {"machine": machine(), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
-               "loadavg_at_start": list(os.getloadavg()), "runs": {}}
-    for name in names:
-        summary["runs"][name] = run(name, out)
-    summary["loadavg_at_end"] = list(os.getloadavg())
+    if args.summary_only:
+        summary = json.loads((out / "summary.json").read_text())
+    else:
+        summary = {"machine": machine(), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                   "loadavg_at_start": list(os.getloadavg()), "runs": {}}
+        for name in names:
+            summary["runs"][name] = run(name, out)
+        summary["loadavg_at_end"] = list(os.getloadavg())
     table = []
     for name, r in summary["runs"].items():
         if "json" not in r:
             continue
+        r.pop("summary_error", None)
         try:
             data = json.loads((ROOT / r["json"]).read_text())
             r["headlines"] = headlines(name, data)

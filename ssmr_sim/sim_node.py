@@ -218,18 +218,7 @@ class SimNode(Node):
             self.clock_pub.publish(self._clock_msg)
             self.clock_published += 1
         sec, nsec = self._split(t)
-        m = self._odom
-        m.header.stamp.sec = sec
-        m.header.stamp.nanosec = nsec
-        pose = m.pose.pose
-        pose.position.x = st.X
-        pose.position.y = st.Y
-        pose.orientation.z = math.sin(0.5 * st.theta)
-        pose.orientation.w = math.cos(0.5 * st.theta)
-        tw = m.twist.twist
-        tw.linear.x = st.v_x
-        tw.linear.y = st.v_y
-        tw.angular.z = st.omega
+        m = self._fill(self._odom, sec, nsec, st)
         self._answered = False
         if self.stamped:
             if len(self._sent) > 10000:
@@ -262,11 +251,14 @@ class SimNode(Node):
 
     def _publish_truth(self) -> None:
         """``ground_truth``: the plant state now, stamped with the sim time now."""
-        st = self.driver.state
-        t = self.t_sim
-        sec = int(t)
-        nsec = min(int(round((t - sec) * 1e9)), 999_999_999)
-        m = self._truth
+        self.truth_pub.publish(self._fill(self._truth, *self._split(self.t_sim),
+                                          self.driver.state))
+        self.truth_published += 1
+
+    @staticmethod
+    def _fill(m: Odometry, sec: int, nsec: int, st) -> Odometry:
+        """``m`` with the stamp and the pose and body twist of ``st`` (X, Y, theta, v_x,
+        v_y, omega)."""
         m.header.stamp.sec = sec
         m.header.stamp.nanosec = nsec
         pose = m.pose.pose
@@ -278,8 +270,7 @@ class SimNode(Node):
         tw.linear.x = st.v_x
         tw.linear.y = st.v_y
         tw.angular.z = st.omega
-        self.truth_pub.publish(m)
-        self.truth_published += 1
+        return m
 
     def _publish_blocking(self, msg) -> None:
         """Publish on the keep-all odometry writer, waiting while a slow reader catches up.
