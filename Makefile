@@ -28,8 +28,9 @@ experiment: $(STAMP)
 	$(BIN)/ssmr_experiment --params config/paper_gamma8.yaml --duration 10 \
 	    --control-rate 2000 --out runs/experiment
 
+# Two workers (pytest-xdist), one test file at a time each: a file's fixtures stay together.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile test
 
 # Only the tests with the real ROS 2 CLI (SSMR_ROS2CLI=PREFIX, or ros2 on PATH; README)
 test-cli: $(STAMP)

@@ -54,16 +54,20 @@ def run_lockstep(env, tmp_path, duration, *extra):
     return sim_rc, ctrl_rc, cap.msgs
 
 
+E2E_DURATION = 5.0  # s: settled at 3.97 s (paper_gamma8.yaml offline)
+
+
 def test_lockstep_gamma8_converges_over_dds(ros_env, tmp_path):
-    sim_rc, ctrl_rc, msgs = run_lockstep(ros_env, tmp_path, 10.0)
+    sim_rc, ctrl_rc, msgs = run_lockstep(ros_env, tmp_path, E2E_DURATION)
     assert sim_rc == 0, (tmp_path / "sim.log").read_text()
     assert ctrl_rc == 0, (tmp_path / "ctrl.log").read_text()
     assert "Traceback" not in (tmp_path / "ctrl.log").read_text()
     od = odom_arrays(msgs["odom"])
-    assert len(od) == 20001  # every step published, none lost
+    steps = round(E2E_DURATION * 2000)
+    assert len(od) == steps + 1  # every step published, none lost
     # Every command reached the simulator (lock-step waits for each, and counts them)...
-    assert "20001 odometry, 20000 commands, 0 lock-step timeouts" in (tmp_path / "sim.log"
-                                                                      ).read_text()
+    assert f"{steps + 1} odometry, {steps} commands, 0 lock-step timeouts" in (
+        tmp_path / "sim.log").read_text()
     # ...and the twist of odometry k + 1 is the command that answered odometry k (the
     # kinematic plant realises (v_x, omega) at once): the commands as the robot took them.
     cmd = od[1:, [4, 6]]
@@ -87,7 +91,7 @@ def test_lockstep_gamma8_converges_over_dds(ros_env, tmp_path):
     # The same numbers as the offline closed loop: same core, same sampling.
     from ssmr_tools.experiment import load_params, simulate
 
-    off = simulate(*load_params([CONFIG]), 10.0, 2000.0).metrics
+    off = simulate(*load_params([CONFIG]), E2E_DURATION, 2000.0).metrics
     assert m["final_position_error"] == pytest.approx(off["final_position_error"], abs=1e-9)
     check_markers(msgs, od, tmp_path)
 
@@ -97,7 +101,7 @@ def check_markers(msgs, od, tmp_path):
     by_stamp = {round(t, 6): row for t, *row in od.tolist()}
     robot = [a for a in msgs["markers"] if a.markers[0].ns == "footprint"]
     goal = [a for a in msgs["markers"] if a.markers[0].ns == "goal"]
-    assert len(robot) == 101  # marker_rate 10 Hz of sim time, 10 s, from t = 0
+    assert len(robot) == round(10 * E2E_DURATION) + 1  # marker_rate 10 Hz of sim time, from t = 0
     for arr in robot:
         fp, head, trail = arr.markers
         assert (head.ns, trail.ns) == ("heading", "trail")

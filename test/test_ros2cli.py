@@ -177,39 +177,52 @@ def param(s: Session, verb: str, node: str, *args: str):
     return s.wait_for(ask, 60, poll=1.0) or (1, "Node not found for a minute")
 
 
+def dump(s: Session, node: str) -> dict:
+    """The parameters of ``node`` as ``ros2 param dump`` writes them (YAML), read back."""
+    import yaml
+
+    code, out = param(s, "dump", node)
+    assert code == 0, out
+    return yaml.safe_load(out)[node]["ros__parameters"]
+
+
 def test_namespaced_nodes_read_the_parameter_file(robot1):
     # values of minitracker.yaml that differ from the defaults
-    assert "Double value is: 50.0" in param(robot1, "get", "/robot1/ssmr_sim", "odom_rate")[1]
-    assert "String value is: dynamic" in param(robot1, "get", "/robot1/ssmr_sim", "model")[1]
-    assert "Double value is: 0.3" in param(robot1, "get", "/robot1/ssmr_controller", "v_max")[1]
-    assert "String value is: sampled" in param(robot1, "get", "/robot1/ssmr_controller",
-                                              "discretization")[1]
+    sim = dump(robot1, "/robot1/ssmr_sim")
+    assert (sim["odom_rate"], sim["model"]) == (50.0, "dynamic"), sim
+    ctrl = dump(robot1, "/robot1/ssmr_controller")
+    assert (ctrl["v_max"], ctrl["discretization"]) == (0.3, "sampled"), ctrl
     log = robot1.log(robot1.procs[1][0])
     assert "'gama'" in log and "did you mean 'gamma'" in log
 
 
-def test_param_set_get_describe_keep_types_and_refuse_bad_values(robot1):
+def test_param_set_get_describe_keep_types_and_refuse_bad_values(robot1, tmp_path):
     node = "/robot1/ssmr_controller"
     code, out = param(robot1, "set", node, "gamma", "4")  # an integer on the command line
     assert code == 0 and "Set parameter successful" in out, out
-    assert "Double value is: 4.0" in param(robot1, "get", node, "gamma")[1]
-    assert "Type: double" in param(robot1, "describe", node, "gamma")[1]
-    refused = {"gamma -1.0": "gamma", "gamma abc": "'gamma'", "xi0 '[1.0, 1.0]'": "unit vector",
-               "scaling cubic": "one of", "stamped true": "read-only",
-               "epsilon '[0.1, 0.1]'": "list of 3"}
-    for args, needle in refused.items():
-        code, out = param(robot1, "set", node, args)
-        assert "Setting parameter failed" in out and needle in out, (args, out)
     described = param(robot1, "describe", node, "gamma")[1]
-    assert "Type: double" in described and "Gamma (18)" in described
+    assert "Type: double" in described and "Gamma (18)" in described, described
     assert "Min value: 0.0" in described and "Additional constraints: > 0" in described
-    assert "Double value is: 4.0" in param(robot1, "get", node, "gamma")[1]  # untouched
-    code, out = param(robot1, "set", node, "goal", "'[1, 2, 0]'")
-    assert code == 0 and "successful" in out, out
-    assert "[1.0, 2.0, 0.0]" in param(robot1, "get", node, "goal")[1]
+    # ``ros2 param load`` sets a file's values one by one: each bad one refused with its reason
+    load = tmp_path / "values.yaml"
+    load.write_text(f"{node}:\n  ros__parameters:\n    gamma: -1.0\n    xi0: [1.0, 1.0]\n"
+                    "    scaling: cubic\n    stamped: true\n    epsilon: [0.1, 0.1]\n"
+                    "    goal: [1, 2, 0]\n")
+    code, out = param(robot1, "load", node, str(load))
+    refused = {"gamma": "out of range", "xi0": "unit vector", "scaling": "one of",
+               "stamped": "read-only", "epsilon": "list of 3"}
+    for name, needle in refused.items():
+        said = [ln for ln in out.splitlines() if ln.startswith(f"Set parameter {name} ")]
+        assert said and "failed" in said[0] and needle in said[0], (name, out)
+    assert "Set parameter goal successful" in out, out
+    code, out = param(robot1, "set", node, "gamma", "abc")  # a type change
+    assert "Setting parameter failed" in out and "'gamma'" in out, out
     code, out = param(robot1, "dump", node)
-    assert code == 0 and "gamma: 4.0" in out, out
-    assert "Double value is: 50.0" in param(robot1, "get", "/robot1/ssmr_sim", "odom_rate")[1]
+    assert code == 0 and "gamma: 4.0" in out, out  # a double, and untouched by the refusals
+    import yaml
+
+    values = yaml.safe_load(out)[node]["ros__parameters"]
+    assert values["goal"] == [1.0, 2.0, 0.0], values
     code, out = param(robot1, "set", "/robot1/ssmr_sim", "odom_rate", "0.0")
     assert "Setting parameter failed" in out and "odom_rate" in out, out
 
