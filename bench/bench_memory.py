@@ -27,7 +27,6 @@ import argparse
 import json
 import os
 import platform
-import signal
 import subprocess
 import sys
 import tempfile
@@ -36,6 +35,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from ssmr_common.procs import start_process, stop_group  # noqa: E402
+
 CONFIG = str(ROOT / "config" / "paper_gamma8.yaml")
 PY = sys.executable
 DOMAINS = range(200, 231)
@@ -155,19 +157,11 @@ def _env(domain: int) -> dict:
 
 
 def _start(args: list[str], env: dict, log: Path) -> subprocess.Popen:
-    return subprocess.Popen([PY, *args], env=env, cwd=ROOT, stdout=open(log, "wb"),  # noqa: SIM115
-                            stderr=subprocess.STDOUT, start_new_session=True)
+    return start_process([PY, *args], env, log, cwd=ROOT)
 
 
 def _stop(p: subprocess.Popen) -> int:
-    if p.poll() is None:
-        os.killpg(p.pid, signal.SIGINT)
-        try:
-            p.wait(15)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
-    return p.returncode
+    return stop_group(p, timeout=15.0)
 
 
 def _wait(cond, timeout: float) -> bool:

@@ -47,7 +47,6 @@ import math
 import os
 import random
 import re
-import signal
 import subprocess
 import sys
 import threading
@@ -64,6 +63,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_core import lock_domain, machine  # noqa: E402
 
 from ssmr_common.angles import wrap, yaw_from_quaternion  # noqa: E402
+from ssmr_common.procs import start_module, stop_group  # noqa: E402
 from ssmr_common.yaml_params import load_node_params  # noqa: E402
 from ssmr_control.params import ControllerParams  # noqa: E402
 
@@ -165,20 +165,11 @@ class Operator:
 
 
 def start(module: str, args: list[str], env: dict, log: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", module, *args], env=env, cwd=ROOT,
-                            stdout=open(log, "wb"), stderr=subprocess.STDOUT,  # noqa: SIM115
-                            start_new_session=True)
+    return start_module(module, args, env, log, cwd=ROOT)
 
 
 def stop(proc: subprocess.Popen, timeout: float = 60.0) -> int:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return proc.returncode
+    return stop_group(proc, timeout=timeout)
 
 
 # -- the run ---------------------------------------------------------------------------------

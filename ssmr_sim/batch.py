@@ -92,6 +92,20 @@ def driver_setup(sim: SimParams, messages: int, odom_rate: float | None = None, 
     return DriverSetup(dc, plant.consts, ds, ps, queue, hist, noise)
 
 
+@jit.jitable
+def record_plant(r: Any, t: float, ps: PlantVec) -> None:
+    """The first columns of a record row (``r``, changed in place): ``t``, then the plant's
+    pose (X, Y, theta) and body twist (v_x, v_y, omega), as :data:`COLUMNS` and the closed
+    loop's rows both begin."""
+    r[0] = t
+    r[1] = ps.X
+    r[2] = ps.Y
+    r[3] = ps.theta
+    r[4] = ps.v_x
+    r[5] = ps.v_y
+    r[6] = ps.omega
+
+
 def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec,
                   queue: Any, hist: Any, noise: Any, commands: Any, rows: Any) -> Any:
     """``len(commands)`` odometry periods, command ``k`` sent at ``k T``: ``n + 1`` rows.
@@ -114,13 +128,7 @@ def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec
             m = driver_odometry(dc, ds, hist, t, noise, NOISE_DRAWS * k)
             av, aw = ds.applied_v, ds.applied_w
         r = rows[k]
-        r[0] = t
-        r[1] = ps.X
-        r[2] = ps.Y
-        r[3] = ps.theta
-        r[4] = ps.v_x
-        r[5] = ps.v_y
-        r[6] = ps.omega
+        record_plant(r, t, ps)
         for c in range(7):
             r[7 + c] = m[c]
         r[14] = av

@@ -33,7 +33,7 @@ from ssmr_control.law import (
 )
 from ssmr_control.params import ControllerParams
 from ssmr_control.stabilizer import Stabilizer
-from ssmr_sim.batch import driver_setup
+from ssmr_sim.batch import driver_setup, record_plant
 from ssmr_sim.driver import (
     NOISE_DRAWS,
     DriverConsts,
@@ -120,13 +120,7 @@ def run_law_py(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: 
             m = driver_odometry(dc, ds, hist, t, noise, NOISE_DRAWS * k)
             ls, cmd = law_compute(lc, ls, cmd, m.X, m.Y, m.theta, T)
         r = rows[k]
-        r[0] = t
-        r[1] = ps.X
-        r[2] = ps.Y
-        r[3] = ps.theta
-        r[4] = ps.v_x
-        r[5] = ps.v_y
-        r[6] = ps.omega
+        record_plant(r, t, ps)
         r[7] = cmd.v_x
         r[8] = cmd.omega
         r[9] = cmd.kappa

@@ -17,13 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 from ssmr_common.params import ParameterError
+from ssmr_common.procs import start_module, stop_group
 
 PACKAGE = "ssmr_stabilizer"
 
@@ -44,20 +44,11 @@ def default_params(lockstep: bool = True) -> Path:
 
 
 def _start(module: str, args: list[str], log: Path, env: dict) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", module, *args], env=env,
-                            stdout=open(log, "wb"), stderr=subprocess.STDOUT,  # noqa: SIM115
-                            start_new_session=True)
+    return start_module(module, args, env, log)
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> int:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return proc.returncode
+    return stop_group(proc, timeout=timeout)
 
 
 def _wait_graph(cond, timeout: float) -> bool:

@@ -25,7 +25,6 @@ import os
 import re
 import shlex
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -33,6 +32,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+from ssmr_common.procs import stop_group
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_VAR = "SSMR_ROS2CLI"
@@ -212,17 +213,7 @@ class Session:
 
     def stop(self, proc: subprocess.Popen, timeout: float = 20.0) -> int:
         """SIGINT to its group (Ctrl-C), wait; SIGKILL if it hangs. Its exit code."""
-        if proc.poll() is None:
-            try:
-                os.killpg(proc.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(10)
-        return proc.returncode
+        return stop_group(proc, timeout=timeout)
 
     def close(self) -> None:
         for proc, _ in self.procs:

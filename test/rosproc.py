@@ -5,34 +5,23 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
+
+from ssmr_common.procs import start_module, stop_group
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def start(module: str, *args: str, env: dict, log: Path | None = None) -> subprocess.Popen:
     """``python -m module args`` in its own process group (so a test can signal it)."""
-    out = open(log, "wb") if log else subprocess.DEVNULL  # noqa: SIM115
-    return subprocess.Popen([sys.executable, "-m", module, *args], env=env, cwd=ROOT,
-                            stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    return start_module(module, list(args), env, log, cwd=ROOT)
 
 
 def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 20.0) -> int:
     """Signal ``proc``, wait, kill if it hangs; returns its exit code."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            pass
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(5)
-    return proc.returncode
+    return stop_group(proc, sig, timeout)
 
 
 class Capture:

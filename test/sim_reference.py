@@ -188,6 +188,19 @@ def load() -> tuple[dict[str, np.ndarray], dict[str, str], dict[str, np.ndarray]
     return cmds, digests, sampled
 
 
+def assert_same(name: str, rows: np.ndarray, sampled: dict[str, np.ndarray],
+                digests: dict[str, str]) -> None:
+    """``rows`` of case ``name`` are the recorded ones, bit for bit: the kept rows compared as
+    integers (so that -0.0 != 0.0 and NaN == NaN: the failure says where a difference starts),
+    then the hash of all of them."""
+    kept = rows[::EVERY]
+    assert kept.shape == sampled[name].shape, name
+    bad = np.nonzero(np.any(kept.view(np.int64) != sampled[name].view(np.int64), axis=1))[0]
+    assert bad.size == 0, (f"{name}: first differing kept row {bad[0] * EVERY}:\n"
+                           f"now  {kept[bad[0]].tolist()}\nthen {sampled[name][bad[0]].tolist()}")
+    assert digest(rows) == digests[name], name
+
+
 def main() -> int:
     if "--write" not in sys.argv:
         print(__doc__)

@@ -25,12 +25,7 @@ needs_numba = pytest.mark.skipif(not jit.enabled(), reason=f"no compiled path: {
 
 
 def _same(name: str, rows: np.ndarray) -> None:
-    kept = rows[::ref.EVERY]
-    assert kept.shape == SAMPLED[name].shape, name
-    bad = np.nonzero(np.any(kept.view(np.int64) != SAMPLED[name].view(np.int64), axis=1))[0]
-    assert bad.size == 0, (f"{name}: first differing kept row {bad[0] * ref.EVERY}:\n"
-                           f"now  {kept[bad[0]].tolist()}\nthen {SAMPLED[name][bad[0]].tolist()}")
-    assert ref.digest(rows) == DIGESTS[name], name
+    ref.assert_same(name, rows, SAMPLED, DIGESTS)
 
 
 @needs_numba

@@ -14,13 +14,7 @@ CMDS, DIGESTS, SAMPLED = ref.load()
 
 
 def _same(name: str, rows: np.ndarray) -> None:
-    kept = rows[::ref.EVERY]
-    assert kept.shape == SAMPLED[name].shape, name
-    # Bit for bit: as integers, so that -0.0 != 0.0 and NaN == NaN.
-    bad = np.nonzero(np.any(kept.view(np.int64) != SAMPLED[name].view(np.int64), axis=1))[0]
-    assert bad.size == 0, (f"{name}: first differing kept row {bad[0] * ref.EVERY}:\n"
-                           f"now  {kept[bad[0]].tolist()}\nthen {SAMPLED[name][bad[0]].tolist()}")
-    assert ref.digest(rows) == DIGESTS[name], name
+    ref.assert_same(name, rows, SAMPLED, DIGESTS)
 
 
 def test_the_fixture_covers_every_case():
