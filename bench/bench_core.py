@@ -364,8 +364,10 @@ def bench_closed_loop(ctrl, sim, duration, repeats) -> dict:
         fast = closed_loop.run_law(c, s, n, rate)  # compiled or loaded from the cache
         plain = closed_loop.run_objects(c, s, n, rate)
         same = bool(np.array_equal(fast.view(np.int64), plain.view(np.int64)))
+        # A compiled run takes milliseconds: many passes, so that the median is not one
+        # pass the (shared) host slowed down; the plain runs take 0.2-1 s each.
         tf = stats(timed(lambda c=c, s=s, n=n, r=rate: closed_loop.run_law(c, s, n, r),
-                         repeats))
+                         5 * repeats))
         tp = stats(timed(lambda c=c, s=s, n=n, r=rate: closed_loop.run_objects(c, s, n, r),
                          max(3, repeats // 2)))
         res[name] = {"duration_s": dur, "rate_hz": rate, "bit_identical": same,
@@ -571,7 +573,7 @@ def main(argv: list[str] | None = None) -> int:
     r = simulate(ctrl, sim, args.duration, RATE)
     cmds = [(float(v), float(w)) for v, w in zip(r.column("cmd_v_x"), r.column("cmd_omega"))]
     res["plant"] = bench_plants(sim, cmds, args.repeats)
-    res["closed_loop"] = bench_closed_loop(ctrl, sim, args.duration, max(3, args.repeats // 2))
+    res["closed_loop"] = bench_closed_loop(ctrl, sim, args.duration, args.repeats)
     res["compiled"] = bench_compiled(sim, cmds, res["plant"], args.duration, args.repeats)
     res["elapsed_s"] = time.perf_counter() - t0
     res["machine"]["loadavg_at_end"] = list(os.getloadavg())
