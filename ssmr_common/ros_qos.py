@@ -83,9 +83,10 @@ def tf_pub() -> QoSProfile:
     return _reliable(100)
 
 
-def marker_pub() -> QoSProfile:
-    """``markers``: a few per second, the newest is what a viewer shows."""
-    return _reliable(10)
+def marker_pub(lockstep: bool = False) -> QoSProfile:
+    """``markers``: a few per second, the newest is what a viewer shows; deep in lock-step,
+    where a recorder (or a test) that falls behind the run for a while still gets them all."""
+    return _reliable(DEEP if lockstep else 10)
 
 
 def clock_pub(lockstep: bool) -> QoSProfile:

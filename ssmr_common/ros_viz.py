@@ -87,8 +87,8 @@ class RobotMarkers:
     """
 
     def __init__(self, node, frame: str, a: float, b: float, half_track: float,
-                 wheel_radius: float) -> None:
-        self._pub = node.create_publisher(MarkerArray, "markers", marker_pub())
+                 wheel_radius: float, lockstep: bool = False) -> None:
+        self._pub = node.create_publisher(MarkerArray, "markers", marker_pub(lockstep))
         self._trail: deque[Point] = deque(maxlen=TRAIL_POINTS)
         rear, front, c = -(a + wheel_radius), b + wheel_radius, half_track
         fp = Marker(ns=marker_ns(node, "footprint"), id=0, type=Marker.LINE_STRIP)

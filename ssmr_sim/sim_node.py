@@ -133,7 +133,7 @@ class SimNode(Node):
     def _make_markers(self) -> None:
         p = self.params.obj
         self._markers = RobotMarkers(self, self.params.values["odom_frame"], p.a, p.b,
-                                     p.half_track, p.wheel_radius)
+                                     p.half_track, p.wheel_radius, lockstep=self.lockstep)
 
     def _publishes_clock(self, v) -> bool:
         if "publish_clock" in getattr(self, "_parameter_overrides", {}):

@@ -134,6 +134,7 @@ class TableWriter:
         self._last = time.monotonic()
         self._write_s = 0.0
         self._times: deque[float] = deque(maxlen=3)
+        self._writes = 0
 
     def __contains__(self, key: str) -> bool:
         return key in self.rows
@@ -159,8 +160,12 @@ class TableWriter:
         t0 = time.monotonic()
         write_table(self.path, rows, self.metadata, self.tail)
         self._last = time.monotonic()
-        # The cost of a write: the least of the last three (the first ones also import and
-        # warm up pyarrow, a busy machine adds spikes; the cost grows with the table).
-        self._times.append(self._last - t0)
-        self._write_s = min(self._times)
+        # The cost of a write: the least of the last three, the very first left out (it also
+        # imports and warms up pyarrow: on a busy machine that alone took 0.5 s, which held
+        # every row of a short sweep back for 10 s); a busy machine adds spikes, and the
+        # cost grows with the table.
+        if self._writes:
+            self._times.append(self._last - t0)
+            self._write_s = min(self._times)
+        self._writes += 1
         self._dirty = False

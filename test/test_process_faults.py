@@ -186,9 +186,12 @@ def test_lockstep_without_controller_stops_the_robot_and_finishes(ros_env, tmp_p
                  env=ros_env, log=tmp_path / "ctrl.log")
     cap = Capture({"odom": Odometry})
     assert cap.wait_for(lambda: cap.node.count_publishers("cmd_vel") >= 1, 30)
+    # 3000 lock-step periods (1 kHz): some 3 s of wall clock with the controller, so that
+    # the kill lands in the middle of the run even when this process is slow to see the
+    # first 100 (at 200 Hz a busy machine ran all 600 before the kill).
     sim = start("ssmr_sim.sim_node", "--ros-args", "--params-file", CONFIG, "-p",
                 "lockstep:=true", "-p", "duration:=3.0", "-p", "lockstep_timeout:=0.2",
-                "-p", "wait_subscribers:=2", "-p", "odom_rate:=200.0", env=ros_env,
+                "-p", "wait_subscribers:=2", "-p", "odom_rate:=1000.0", env=ros_env,
                 log=tmp_path / "sim.log")
     try:
         assert cap.wait_for(lambda: len(cap.msgs["odom"]) > 100, 30)
@@ -203,5 +206,7 @@ def test_lockstep_without_controller_stops_the_robot_and_finishes(ros_env, tmp_p
         stop(sim)
         stop(ctrl)
         cap.close()
+    log = (tmp_path / "sim.log").read_text()
+    assert "0 lock-step timeouts" not in log, log  # the controller was gone before the end
     assert twist_of(cap.msgs["odom"][-1]) == (0.0, 0.0)
-    assert "stopping the robot" in (tmp_path / "sim.log").read_text()
+    assert "stopping the robot" in log

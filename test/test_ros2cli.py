@@ -138,8 +138,12 @@ def test_two_robots_launch(ros2, tmp_path):
         assert len(odom) == 101
         p0 = odom[0][1].pose.pose.position  # the start, with 1 mm of odometry noise
         assert (p0.x, p0.y) == (pytest.approx(k, abs=0.01), pytest.approx(1.0, abs=0.01))
+        # One odom frame, two bodies, on the global /tf. Each bag has its own robot's; the
+        # other's only if this recorder matched that simulator before its (2 s, lock-step)
+        # run was over, which a busy machine does not promise.
         children = {tf.child_frame_id for _, m in msgs["/tf"] for tf in m.transforms}
-        assert children == {"robot1/base_link", "robot2/base_link"}  # one odom frame, two bodies
+        assert f"{name}/base_link" in children, children
+        assert children <= {"robot1/base_link", "robot2/base_link"}, children
         ns = {mk.ns for _, m in msgs[f"/{name}/markers"] for mk in m.markers}
         assert f"{name}/footprint" in ns and f"{name}/goal" in ns
 
