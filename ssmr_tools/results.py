@@ -135,6 +135,10 @@ class TableWriter:
         self._write_s = 0.0
         self._times: deque[float] = deque(maxlen=3)
         self._writes = 0
+        # pyarrow is imported now, before the runs start: imported at the first write, it
+        # held the first rows back by 1-2 s on a busy machine.
+        import pyarrow.csv  # noqa: F401
+        import pyarrow.parquet  # noqa: F401
 
     def __contains__(self, key: str) -> bool:
         return key in self.rows
@@ -160,10 +164,10 @@ class TableWriter:
         t0 = time.monotonic()
         write_table(self.path, rows, self.metadata, self.tail)
         self._last = time.monotonic()
-        # The cost of a write: the least of the last three, the very first left out (it also
-        # imports and warms up pyarrow: on a busy machine that alone took 0.5 s, which held
-        # every row of a short sweep back for 10 s); a busy machine adds spikes, and the
-        # cost grows with the table.
+        # The cost of a write: the least of the last three, the very first left out (it warms
+        # pyarrow up: on a busy machine it took 0.5 s, and 20 times that held every row of a
+        # short sweep back for 10 s); a busy machine adds spikes; the cost grows with the
+        # table.
         if self._writes:
             self._times.append(self._last - t0)
             self._write_s = min(self._times)

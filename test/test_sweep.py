@@ -230,7 +230,9 @@ def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, r
     args = [*LONG, "--out", str(out), "--workers", "2"]
     p = cli(*args)
     try:
-        assert wait_until(lambda: n_rows(out) >= 4 or p.poll() is not None, 180)
+        # At the first row: the sweep has most of its runs ahead of it (on a busy machine
+        # the first rows can show in a burst, and 40 plain-Python runs take some 10 s).
+        assert wait_until(lambda: n_rows(out) >= 1 or p.poll() is not None, 180)
         os.killpg(p.pid, signal.SIGINT)
         _, err = p.communicate(timeout=120)
     finally:
@@ -242,7 +244,7 @@ def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, r
     assert wait_until(lambda: not live_members(p.pid), 60), live_members(p.pid)
     first = rows_of(out)
     done = len(first)
-    assert 4 <= done < LONG_RUNS
+    assert 1 <= done < LONG_RUNS
     p = cli(*args)
     _, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
@@ -258,7 +260,9 @@ def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes
     args = [*LONG, "--out", str(out), "--scheduler", processes.address]
     p = cli(*args)
     try:
-        assert wait_until(lambda: n_rows(out) >= 4 or p.poll() is not None, 180)
+        # At the first row: the sweep has most of its runs ahead of it (on a busy machine
+        # the first rows can show in a burst, and 40 plain-Python runs take some 10 s).
+        assert wait_until(lambda: n_rows(out) >= 1 or p.poll() is not None, 180)
         os.kill(p.pid, signal.SIGKILL)
         p.communicate(timeout=60)
     finally:
@@ -266,7 +270,7 @@ def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes
             p.kill()
             p.communicate()
     done = len(rows_of(out))  # readable after a kill -9
-    assert 4 <= done < LONG_RUNS
+    assert 1 <= done < LONG_RUNS
     p = cli(*args)
     _, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
