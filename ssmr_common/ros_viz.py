@@ -55,12 +55,13 @@ class TfPublisher:
 
     def __init__(self, node, parent: str, child: str) -> None:
         self.available = TFMessage is not None
+        self.publisher = None
         if not self.available:
             node.get_logger().warning(
                 "publish_tf: tf2_msgs is not installed in this Python (it comes with every ROS"
                 " 2 install, not from PyPI): no /tf; the markers and odom still show the robot")
             return
-        self._pub = node.create_publisher(TFMessage, "/tf", tf_pub())
+        self._pub = self.publisher = node.create_publisher(TFMessage, "/tf", tf_pub())
         self._tf = TransformStamped()
         self._tf.header.frame_id = parent
         self._tf.child_frame_id = child
@@ -88,7 +89,8 @@ class RobotMarkers:
 
     def __init__(self, node, frame: str, a: float, b: float, half_track: float,
                  wheel_radius: float, lockstep: bool = False) -> None:
-        self._pub = node.create_publisher(MarkerArray, "markers", marker_pub(lockstep))
+        self._pub = self.publisher = node.create_publisher(MarkerArray, "markers",
+                                                           marker_pub(lockstep))
         self._trail: deque[Point] = deque(maxlen=TRAIL_POINTS)
         rear, front, c = -(a + wheel_radius), b + wheel_radius, half_track
         fp = Marker(ns=marker_ns(node, "footprint"), id=0, type=Marker.LINE_STRIP)

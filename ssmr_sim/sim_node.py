@@ -130,6 +130,13 @@ class SimNode(Node):
                 " ssmr_experiment); for real time config/minitracker.yaml (50 Hz odometry,"
                 " the sampled law)")
 
+    def recorded_publishers(self) -> list[tuple[str, object]]:
+        """(topic, publisher) of what a recorder takes from us, odometry first."""
+        pubs = [("odom", self.odom_pub), ("ground_truth", self.truth_pub),
+                ("/clock", self.clock_pub), ("/tf", self._tf.publisher if self._tf else None),
+                ("markers", self._markers.publisher if self._markers else None)]
+        return [(name, pub) for name, pub in pubs if pub is not None]
+
     def _make_markers(self) -> None:
         p = self.params.obj
         self._markers = RobotMarkers(self, self.params.values["odom_frame"], p.a, p.b,
@@ -490,15 +497,17 @@ def main(args: list[str] | None = None) -> int:
             node.run_lockstep(executor)
         else:
             node.run_realtime(executor)
-        # The last odometry must reach every reader (a recorder) before we go; after a
-        # signal the readers are likely stopping too, so wait less.
+        # The last messages must reach every reader (a recorder) before we go: a sample the
+        # transport dropped on a busy machine is sent again only after the writer's next
+        # heartbeat (seconds), and a recorder records /clock and the rest too. After a
+        # signal the readers are likely stopping as well, so wait less.
         wait = 1.0 if stop else 10.0
-        if not node.odom_pub.wait_for_all_acked(Duration(seconds=wait)) and not stop:
-            node.get_logger().warning("a reader of odom did not acknowledge the last messages"
-                                      f" within {wait:g} s")
-        for pub in (node.truth_pub, node.clock_pub):
-            if pub is not None:
-                pub.wait_for_all_acked(Duration(seconds=1.0))
+        deadline = time.monotonic() + wait  # for all of them: a dead reader costs it once
+        for name, pub in node.recorded_publishers():
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(seconds=left)) and not stop:
+                node.get_logger().warning(f"a reader of {name} did not acknowledge the last"
+                                          f" messages within {wait:g} s")
         node.get_logger().info(
             f"sim time {node.t_sim:.3f} s, {node.published} odometry, {node.commands}"
             f" commands, {node.timeouts} lock-step timeouts, {node.overruns} overruns"

@@ -35,15 +35,11 @@ def test_recorded_lockstep_run_reports_what_the_run_did(ros_env, tmp_path):
     counts, span = _bag_counts(tmp_path / "run" / "bag")
     assert span <= 2.0 + 1e-3, span
     assert counts["/odom"] == counts["/controller_state"] == 4001
-    assert counts["/cmd_vel"] >= 4001
-    # /clock: the ticks recorded are the run's, each once, in order. Not all of them every
-    # time: beside two busy loops and a parallel test, one run of five recorded 3970 of
-    # 4001 (31 consecutive ticks at 0.71 s; the reliable reader saw no back-pressure and the
-    # other topics were complete). Not explained yet; odom, commands and the controller's
-    # state, which the lock-step protocol holds back for, are checked to the message above.
-    ticks = _clock_ticks(tmp_path / "run" / "bag")
-    assert 3900 <= len(ticks) <= 4001 and ticks == sorted(set(ticks)), len(ticks)
-    assert ticks[0] == 0 and ticks[-1] == 4000  # in units of the 0.5 ms step
+    # ...and every tick of /clock: the simulator waits for its readers' acknowledgements
+    # of every recorded topic before it leaves (beside two busy loops a transport drop was
+    # repaired only after it had gone: 31 or 63 ticks missing, before it waited).
+    assert counts["/cmd_vel"] >= 4001 and counts["/clock"] == 4001
+    assert sorted(_clock_ticks(tmp_path / "run" / "bag")) == list(range(4001))  # 0.5 ms steps
 
 
 def _clock_ticks(bag) -> list[int]:

@@ -29,13 +29,18 @@ LONG = ["--params", PAPER, "--duration", "6", "--sweep",
         "ssmr_sim.initial_pose=[0,1,0],[0.5,0.5,1],[1,0,0],[-0.5,0.5,-1]", "--batch", "1",
         "--no-progress", "--flush-interval", "0.1"]
 LONG_RUNS = 40
+#: The same 40 runs of 20 s, for the tests that interrupt a sweep at its first row: in plain
+#: Python the other 39 take 8 s of two workers, far more than a busy machine takes to show
+#: that first row and deliver a signal (with 6 s runs, one suite in five beside two busy
+#: loops saw the sweep end first). The resumed sweep runs compiled (the same rows).
+SLOW = [("20" if a == "6" else a) for a in LONG]
 
 
-def cli(*args, **kw) -> subprocess.Popen:
+def cli(*args, compiled: bool = False, **kw) -> subprocess.Popen:
+    env = dict(os.environ) if compiled else dict(os.environ, SSMR_NUMBA="0")
     return subprocess.Popen([sys.executable, "-m", "ssmr_tools.experiment", *args], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, env=dict(os.environ, SSMR_NUMBA="0"),
-                            **kw)
+                            start_new_session=True, env=env, **kw)
 
 
 def rows_of(out) -> list[dict]:
@@ -61,7 +66,9 @@ def reference(tmp_path_factory):
     d = tmp_path_factory.mktemp("reference")
     assert main([*SMALL, "--out", str(d / "small"), "--workers", "0"]) == 0
     assert main([*LONG, "--out", str(d / "long"), "--workers", "0"]) == 0
-    return {"small": rows_of(d / "small"), "long": rows_of(d / "long")}
+    assert main([*SLOW, "--out", str(d / "slow"), "--workers", "0"]) == 0
+    return {"small": rows_of(d / "small"), "long": rows_of(d / "long"),
+            "slow": rows_of(d / "slow")}
 
 
 # -- the notation ------------------------------------------------------------------------------
@@ -227,7 +234,7 @@ def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, r
     LocalCluster: the table is written, every process ends, no traceback; the same command
     then runs only what is missing."""
     out = tmp_path / "out"
-    args = [*LONG, "--out", str(out), "--workers", "2"]
+    args = [*SLOW, "--out", str(out), "--workers", "2"]
     p = cli(*args)
     try:
         # At the first row: the sweep has most of its runs ahead of it (on a busy machine
@@ -245,19 +252,19 @@ def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, r
     first = rows_of(out)
     done = len(first)
     assert 1 <= done < LONG_RUNS
-    p = cli(*args)
+    p = cli(*args, compiled=True)
     _, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
     assert f"resuming: {done} of {LONG_RUNS} runs already in" in err
     assert f"{LONG_RUNS - done} to run" in err
     rows = rows_of(out)
-    assert rows == reference["long"]
+    assert rows == reference["slow"]
     assert [r for r in rows if r in first] == first  # the first runs kept, as they were
 
 
 def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes, reference):
     out = tmp_path / "out"
-    args = [*LONG, "--out", str(out), "--scheduler", processes.address]
+    args = [*SLOW, "--out", str(out), "--scheduler", processes.address]
     p = cli(*args)
     try:
         # At the first row: the sweep has most of its runs ahead of it (on a busy machine
@@ -275,7 +282,7 @@ def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes
     _, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
     assert f"resuming: {done} of {LONG_RUNS}" in err
-    assert rows_of(out) == reference["long"]
+    assert rows_of(out) == reference["slow"]
 
 
 def test_another_sweep_in_the_same_directory_is_refused(tmp_path):
