@@ -36,9 +36,17 @@ LONG_RUNS = 40
 SLOW = [("20" if a == "6" else a) for a in LONG]
 
 
+#: ``python -m ssmr_tools.experiment`` as a terminal's foreground job starts it: with Ctrl-C
+#: at its default (KeyboardInterrupt). A suite started in the background of a script (``cmd
+#: &``) has SIGINT ignored, and its children inherit that (Python then installs no handler).
+_FOREGROUND = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler);"
+               " sys.argv[0] = 'ssmr_experiment';"
+               " runpy.run_module('ssmr_tools.experiment', run_name='__main__', alter_sys=True)")
+
+
 def cli(*args, compiled: bool = False, **kw) -> subprocess.Popen:
     env = dict(os.environ) if compiled else dict(os.environ, SSMR_NUMBA="0")
-    return subprocess.Popen([sys.executable, "-m", "ssmr_tools.experiment", *args], cwd=ROOT,
+    return subprocess.Popen([sys.executable, "-c", _FOREGROUND, *args], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, env=env, **kw)
 
