@@ -71,14 +71,15 @@ def _bag_counts(bag):
 
 
 def test_realtime_demo_settles_and_records_from_the_first_message(ros_env, tmp_path):
-    """`ssmr_demo --realtime`: minitracker.yaml (50 Hz) for 8 s on the wall clock (it settles
-    at 4.6 s from S1)."""
+    """`ssmr_demo --realtime`: minitracker.yaml (50 Hz) for 20 s on the wall clock. It settles
+    at 4.6 s from S1 on an idle machine; beside two busy loops and a parallel test, 8 s were
+    once not enough (the nodes get a fraction of a core)."""
     out = tmp_path / "rt"
-    assert demo_main(["--realtime", "--duration", "8", "--out", str(out)]) == 0
+    assert demo_main(["--realtime", "--out", str(out)]) == 0
     m = json.loads((out / "metrics.json").read_text())
-    assert m["duration"] == pytest.approx(8.0) and m["samples"] == 401
+    assert m["duration"] == pytest.approx(20.0) and m["samples"] == 1001
     counts, _ = _bag_counts(out / "bag")
-    assert counts["/odom"] == 401  # from the first message, t = 0, to the last
+    assert counts["/odom"] == 1001  # from the first message, t = 0, to the last
     from ssmr_tools.metrics import converged
 
     assert converged(m, 0.05), m

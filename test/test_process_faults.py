@@ -76,8 +76,12 @@ def test_nan_commands_are_refused_and_silence_stops_the_robot(ros_env, tmp_path)
         # it refused one; then one last valid command, B, and silence.
         assert publish_until(pub, [twist(*A), twist(math.nan, math.inf)],
                              lambda: "refused" in log.read_text(), 30)
-        pub.publish(twist(*B))
-        assert cap.wait_for(lambda: twist_of(odom[-1]) == Z and B in map(twist_of, odom), 30)
+        # B until the simulator has it (one message can come later than the commands'
+        # lifespan on a busy machine, and is then dropped, as it should be), then silence.
+        b_start = time.monotonic()
+        assert publish_until(pub, [twist(*B)], lambda: B in map(twist_of, odom), 30)
+        span = time.monotonic() - b_start  # wall time B was sent, 10 ms apart
+        assert cap.wait_for(lambda: twist_of(odom[-1]) == Z, 30)
     finally:
         rc = stop(sim)
         cap.close()
@@ -89,11 +93,12 @@ def test_nan_commands_are_refused_and_silence_stops_the_robot(ros_env, tmp_path)
     first_a = twists.index(A)
     # The refused commands changed nothing: A held until B came, B until the timeout.
     assert runs(twists[first_a:]) == [A, B, Z]
-    # Stopped cmd_timeout after B was taken, in sim time (the stamps): load cannot move it.
+    # Stopped cmd_timeout after the last B was taken, in sim time (the stamps): load cannot
+    # move it. The last B came at most ``span`` (+ its lifespan) after the first.
     period = 0.01
     t_b = stamp_of(odom[twists.index(B)])
     t_z = stamp_of(odom[twists.index(Z, first_a)])
-    assert timeout - 2 * period <= t_z - t_b <= timeout + 3 * period, t_z - t_b
+    assert timeout - 2 * period <= t_z - t_b <= timeout + span + 3 * period, (t_z - t_b, span)
     text = log.read_text()
     assert "linear.x=nan" in text and "refused" in text and "cmd_timeout" in text
     assert "Traceback" not in text
