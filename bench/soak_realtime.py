@@ -25,7 +25,7 @@ the three processes every ``--rss-period`` s. At the end, from the bag and the l
 3. **Memory**: RSS of each node over time, least-squares slopes per hour after the first
    minute and over the second half of the run; flat if the second half's is below
    ``--rss-slope-max`` MB/h (before that, the DDS readers' history pools of the recorder,
-   ``--qos-depth`` 1000 per topic, are still filling: bounded, measured to level off). The
+   ``--qos-depth`` samples per topic, are still filling: bounded, measured to level off). The
    recorder also grows by design: the MCAP writer keeps each chunk's index for the summary
    it writes at the end (a chunk per ``--flush-interval``, 1 s); its slope is judged after
    subtracting that, the index bytes per chunk measured in this run

@@ -62,6 +62,7 @@ STATE_FIELDS = (
 )
 _QUAT_TOL = 1e-2  # |q| within 1 +- this; float32 drivers are not exactly unit
 _WARN_PERIOD = 2.0  # s between repeated warnings of one kind
+STOP_ACK_WAIT = 3.0  # s: on the way out, the longest wait for the readers' acknowledgements
 _POSITION_MAX = CONTROLLER_SPEC["goal"].hi  # m: poses, like goals, within the declared range
 
 
@@ -234,12 +235,17 @@ class ControllerNode(Node):
 
     def stop_robot(self) -> None:
         """On the way out: a stop, unless nothing or a stop was the last command sent; then
-        until every reader (a driver, a recorder) has what we published, at most 0.5 s each."""
+        until every reader (a driver, a recorder) has what we published, 3 s at most in all.
+
+        A sample the transport dropped on a busy machine is sent again only after the
+        writer's next heartbeat; 3 s is Fast DDS's heartbeat period, and under ``ros2
+        launch``'s 5 s from SIGINT to SIGTERM. A reader that left cleanly is unmatched at
+        once; only a dead one costs the wait."""
         if self.samples:
             self._stop_once()
-        # Bounded: a driver that is gone does not hold us up.
+        deadline = time.monotonic() + STOP_ACK_WAIT
         for pub in (self.cmd_pub, self.state_pub, self.diag_pub):
-            pub.wait_for_all_acked(Duration(seconds=0.5))
+            pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
 
     def _set_enabled(self, on: bool) -> None:
         self.enabled = on

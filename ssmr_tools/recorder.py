@@ -31,6 +31,11 @@ DEFAULT_TOPICS = ("odom", "cmd_vel", "goal_pose", "controller_state", "markers",
                   "/clock", "/diagnostics")
 POLL_PERIOD = 0.1  # s between graph polls for topics not yet subscribed
 DRAIN_IDLE, DRAIN_LIMIT = 0.1, 2.0  # s: after a stop, take queued messages until this quiet
+#: History of each subscription: how far the recorder may fall behind (samples a topic)
+#: before its readers drop the oldest. A busy machine starves it for a second or more while
+#: the nodes run on (lock-step at 2 kHz: 1 000 samples in 0.5 s); memory is taken only when
+#: it is behind. As deep as the lock-step writers' own history (``ssmr_common.ros_qos.DEEP``).
+DEFAULT_QOS_DEPTH = 10000
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -56,8 +61,9 @@ def _parse(argv: list[str]) -> argparse.Namespace:
                          " at most this much (default 1; 0: only when a chunk is full)")
     ap.add_argument("--compression", choices=sorted(COMPRESSIONS), default="none",
                     help="chunk compression (default none, as rosbag2; zstd needs zstandard)")
-    ap.add_argument("--qos-depth", type=int, default=1000, metavar="N",
-                    help="history depth of each subscription (default 1000)")
+    ap.add_argument("--qos-depth", type=int, default=DEFAULT_QOS_DEPTH, metavar="N",
+                    help="history depth of each subscription: how many samples a topic may"
+                         f" be behind before the oldest are dropped (default {DEFAULT_QOS_DEPTH})")
     ap.add_argument("--executor", choices=("events", "single"), default="events",
                     help="rclpy executor: 'events', the C++ EventsExecutor of"
                          " rclpy.experimental (default; about 3x less CPU per message, but it"

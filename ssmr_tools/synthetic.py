@@ -7,8 +7,10 @@ twist v_x = k/100, v_y = 0, omega = 1, header stamp = k/rate s), a command on ``
 ``controller_state`` (data = [k, 2k, k/rate]: fields "k,two_k,tau_s"), Clock on ``/clock``
 (k/rate s), and DiagnosticArray on ``/diagnostics`` every ``--diag-every`` ticks; PoseStamped
 on ``goal_pose`` once at the start (1, 2, heading 0.5). ``--kinds`` picks a subset.
-It waits (up to ``--wait`` s) until every publisher has a subscriber, publishes, lingers
-``--linger`` s so reliable delivery completes, and prints the counts as one JSON line.
+It waits (up to ``--wait`` s) until every publisher has a subscriber, publishes, waits until
+every reader has acknowledged every message (at most ``--ack-timeout`` s: a sample the
+transport dropped is sent again only after a heartbeat), lingers ``--linger`` s, and prints
+the counts (and whether all was acknowledged) as one JSON line.
 """
 
 from __future__ import annotations
@@ -52,7 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wait", type=float, default=20.0, help="longest wait for subscribers (s)")
     ap.add_argument("--subscribers", type=int, default=1,
                     help="subscribers each publisher waits for (1)")
-    ap.add_argument("--linger", type=float, default=1.0, help="wait after the last message (s)")
+    ap.add_argument("--linger", type=float, default=1.0,
+                    help="wait after the acknowledgements (s)")
+    ap.add_argument("--ack-timeout", type=float, default=30.0,
+                    help="longest wait for the readers' acknowledgements (s)")
     ap.add_argument("--ns", default="", help="namespace of the relative topics")
     args = ap.parse_args(argv)
     kinds = [k for k in args.kinds.split(",") if k]
@@ -63,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
     from nav_msgs.msg import Odometry
+    from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -152,8 +158,12 @@ def main(argv: list[str] | None = None) -> int:
             pubs["diag"].publish(d)
             counts["diag"] += 1
     elapsed = time.perf_counter() - start
+    deadline = time.monotonic() + args.ack_timeout
+    acked = all([p.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+                 for p in pubs.values()])
     time.sleep(args.linger)
-    print(json.dumps({"counts": counts, "elapsed": elapsed, "matched": matched}), flush=True)
+    print(json.dumps({"counts": counts, "elapsed": elapsed, "matched": matched,
+                      "acked": acked}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

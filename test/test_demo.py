@@ -36,14 +36,10 @@ def test_recorded_lockstep_run_reports_what_the_run_did(ros_env, tmp_path):
     assert span <= 2.0 + 1e-3, span
     assert counts["/odom"] == counts["/controller_state"] == 4001
     assert counts["/cmd_vel"] >= 4001
-    # /clock: the ticks recorded are the run's, each once. Not always all of them: beside two
-    # busy loops and a parallel test, 3 suite runs of 17 lost 31, 63 and (after the simulator
-    # began to wait for every reader's acknowledgements before it leaves) 349 ticks of 4001;
-    # the reader is reliable, and odometry, commands and the controller's state were
-    # complete. Not explained yet; on an idle machine every run has recorded them all.
-    ticks = _clock_ticks(tmp_path / "run" / "bag")
-    assert len(set(ticks)) == len(ticks) and set(ticks) <= set(range(4001)), len(ticks)
-    assert len(ticks) >= 3200, len(ticks)  # most of them: the topic is recorded
+    # ...and every tick of /clock, once. The recorder's readers keep all (reliable topics):
+    # one that falls behind on a busy machine holds the writers back instead of dropping
+    # samples (with keep-last 1000 it lost a few hundred, beside two busy loops).
+    assert sorted(_clock_ticks(tmp_path / "run" / "bag")) == list(range(4001))
 
 
 def _clock_ticks(bag) -> list[int]:

@@ -274,3 +274,54 @@ def test_max_duration_and_bad_output(tmp_path, ros_env, procs):
     assert meta["message_count"] == 0 and meta["version"] == 9
     code, so, se = finish(start(procs, ros_env, "ssmr_tools.recorder", "-o", out))
     assert code == 2 and "exists already" in se and "Traceback" not in se
+
+
+def test_a_recorder_far_behind_loses_nothing(tmp_path, ros_env, procs):
+    """3 000 messages a topic arrive while the recorder takes none (as when a busy machine
+    starves it): the readers' history holds them until it catches up. With the old default,
+    keep-last 1000, all but the newest 1000 were dropped: /clock and cmd_vel of the demo
+    lost up to 974 in a row beside two busy loops."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ssmr_common.ros_qos import DEEP
+    from ssmr_tools.bagio import BagWriter
+    from ssmr_tools.recorder import DEFAULT_QOS_DEPTH, Recorder, drain
+
+    count = 3000
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = executor = None
+    try:
+        node = rclpy.create_node("ssmr_record", context=ctx)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        bag = BagWriter(tmp_path / "behind")
+        rec = Recorder(node, bag, ["odom", "cmd_vel"], DEFAULT_QOS_DEPTH)
+        assert DEFAULT_QOS_DEPTH >= DEEP  # a recorder no shallower than the writers
+        pub = start(procs, ros_env, "ssmr_tools.synthetic", "--kinds", "odom,cmd", "--rate",
+                    3000, "--count", count, "--depth", 10000, "--wait", 60, "--linger", 1)
+        deadline = time.monotonic() + 60
+        while len(rec.subscriptions) < 2 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert set(rec.subscriptions) == {"/odom", "/cmd_vel"}
+        code, out, err = finish(pub, 120)  # all published, nothing taken yet
+        assert code == 0, err
+        res = json.loads(out.strip().splitlines()[-1])
+        # acknowledged: every message is in our readers' history (the publisher has gone)
+        assert res["acked"] and res["counts"] == {"odom": count, "cmd": count}
+        counts = res["counts"]
+        drain(executor, bag, idle=1.0)
+        got = {t.name: t.count for t in bag.topics.values()}
+        bag.close()
+    finally:
+        # Our readers must leave with the test: the next test may get this domain, and a
+        # reader left here would count as one of its simulator's readers.
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert got == {"/odom": count, "/cmd_vel": count}
+    msgs, _ = read_anyreader(tmp_path / "behind")
+    check_values(msgs, "/", counts, 3000.0)
