@@ -10,9 +10,12 @@ each reader has it; a slow reader slows the run down instead of losing messages.
 Every profile is reliable and volatile: reliable so that a best-effort reader still
 matches (a best-effort writer would not match a reliable reader), volatile so that a
 reader joining late gets no backlog. rclpy's ``/clock`` reader is best effort, depth 1.
+Also here: waiting for the readers' acknowledgements before a node leaves (:func:`wait_acked`).
 """
 
 from __future__ import annotations
+
+import time
 
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -93,3 +96,15 @@ def clock_pub(lockstep: bool) -> QoSProfile:
     """``/clock``: rclpy's time source reads it best effort, depth 1 (reliable matches it);
     deep in lock-step, where a recorder on sim time records every tick."""
     return _reliable(DEEP if lockstep else 10)
+
+
+def wait_acked(publishers: list, seconds: float) -> list:
+    """Wait until every reader has acknowledged every sample of each publisher, ``seconds``
+    in all (a dead reader costs the wait once, not once per topic); those still unacked.
+
+    A sample the transport dropped on a busy machine is sent again only at the writer's next
+    heartbeat (Fast DDS: every 3 s), so a node that leaves at once can take it with it.
+    """
+    deadline = time.monotonic() + seconds
+    return [pub for pub in publishers
+            if not pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))]

@@ -61,7 +61,7 @@ class TfPublisher:
                 "publish_tf: tf2_msgs is not installed in this Python (it comes with every ROS"
                 " 2 install, not from PyPI): no /tf; the markers and odom still show the robot")
             return
-        self._pub = self.publisher = node.create_publisher(TFMessage, "/tf", tf_pub())
+        self.publisher = node.create_publisher(TFMessage, "/tf", tf_pub())
         self._tf = TransformStamped()
         self._tf.header.frame_id = parent
         self._tf.child_frame_id = child
@@ -77,7 +77,7 @@ class TfPublisher:
         tf.transform.rotation.z = math.sin(0.5 * theta)
         tf.transform.rotation.w = math.cos(0.5 * theta)
         self._msg.transforms = [tf]
-        self._pub.publish(self._msg)
+        self.publisher.publish(self._msg)
 
 
 class RobotMarkers:
@@ -89,7 +89,7 @@ class RobotMarkers:
 
     def __init__(self, node, frame: str, a: float, b: float, half_track: float,
                  wheel_radius: float, lockstep: bool = False) -> None:
-        self._pub = self.publisher = node.create_publisher(MarkerArray, "markers",
+        self.publisher = node.create_publisher(MarkerArray, "markers",
                                                            marker_pub(lockstep))
         self._trail: deque[Point] = deque(maxlen=TRAIL_POINTS)
         rear, front, c = -(a + wheel_radius), b + wheel_radius, half_track
@@ -132,7 +132,7 @@ class RobotMarkers:
             trail.points.append(Point(x=x, y=y))
         for m in self._markers:
             m.header.stamp = stamp
-        self._pub.publish(self._msg)
+        self.publisher.publish(self._msg)
 
 
 def goal_markers(node, frame: str, goal: tuple[float, float, float], bound: float,

@@ -36,7 +36,6 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -237,15 +236,12 @@ class ControllerNode(Node):
         """On the way out: a stop, unless nothing or a stop was the last command sent; then
         until every reader (a driver, a recorder) has what we published, 3 s at most in all.
 
-        A sample the transport dropped on a busy machine is sent again only after the
-        writer's next heartbeat; 3 s is Fast DDS's heartbeat period, and under ``ros2
+        3 s: Fast DDS's heartbeat period (see ``ros_qos.wait_acked``), and under ``ros2
         launch``'s 5 s from SIGINT to SIGTERM. A reader that left cleanly is unmatched at
         once; only a dead one costs the wait."""
         if self.samples:
             self._stop_once()
-        deadline = time.monotonic() + STOP_ACK_WAIT
-        for pub in (self.cmd_pub, self.state_pub, self.diag_pub):
-            pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+        ros_qos.wait_acked([self.cmd_pub, self.state_pub, self.diag_pub], STOP_ACK_WAIT)
 
     def _set_enabled(self, on: bool) -> None:
         self.enabled = on

@@ -27,7 +27,6 @@ import time
 import rclpy
 from geometry_msgs.msg import Twist, TwistStamped, Vector3
 from nav_msgs.msg import Odometry
-from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -497,17 +496,15 @@ def main(args: list[str] | None = None) -> int:
             node.run_lockstep(executor)
         else:
             node.run_realtime(executor)
-        # The last messages must reach every reader (a recorder) before we go: a sample the
-        # transport dropped on a busy machine is sent again only after the writer's next
-        # heartbeat (seconds), and a recorder records /clock and the rest too. After a
-        # signal the readers are likely stopping as well, so wait less.
+        # The last messages must reach every reader (a recorder records /clock and the rest
+        # too) before we go. After a signal the readers are likely stopping as well, so
+        # wait less.
         wait = 1.0 if stop else 10.0
-        deadline = time.monotonic() + wait  # for all of them: a dead reader costs it once
-        for name, pub in node.recorded_publishers():
-            left = max(0.0, deadline - time.monotonic())
-            if not pub.wait_for_all_acked(Duration(seconds=left)) and not stop:
-                node.get_logger().warning(f"a reader of {name} did not acknowledge the last"
-                                          f" messages within {wait:g} s")
+        topic = {pub: name for name, pub in node.recorded_publishers()}
+        for pub in ros_qos.wait_acked(list(topic), wait):
+            if not stop:
+                node.get_logger().warning(f"a reader of {topic[pub]} did not acknowledge the"
+                                          f" last messages within {wait:g} s")
         node.get_logger().info(
             f"sim time {node.t_sim:.3f} s, {node.published} odometry, {node.commands}"
             f" commands, {node.timeouts} lock-step timeouts, {node.overruns} overruns"

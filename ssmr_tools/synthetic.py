@@ -68,10 +68,11 @@ def main(argv: list[str] | None = None) -> int:
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
     from nav_msgs.msg import Odometry
-    from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from ssmr_common.ros_qos import wait_acked
 
     rclpy.init()
     node = rclpy.create_node("ssmr_synthetic", namespace=args.ns or None)
@@ -158,9 +159,7 @@ def main(argv: list[str] | None = None) -> int:
             pubs["diag"].publish(d)
             counts["diag"] += 1
     elapsed = time.perf_counter() - start
-    deadline = time.monotonic() + args.ack_timeout
-    acked = all([p.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
-                 for p in pubs.values()])
+    acked = not wait_acked(list(pubs.values()), args.ack_timeout)
     time.sleep(args.linger)
     print(json.dumps({"counts": counts, "elapsed": elapsed, "matched": matched,
                       "acked": acked}), flush=True)
