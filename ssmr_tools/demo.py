@@ -71,7 +71,8 @@ def _wait_graph(cond, timeout: float) -> bool:
 
 
 def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 10.0,
-             real_time_factor: float = 1.0, record: bool = True, extra: list[str] = ()) -> dict:
+             real_time_factor: float = 1.0, record: bool = True, extra: list[str] = (),
+             record_args: list[str] = ()) -> dict:
     """Run the nodes, record, and return the report of the bag (see module docstring)."""
     from .experiment import load_params
 
@@ -89,7 +90,7 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
     try:
         if record:
             # Lock-step: log times on sim time, so that the bag spans the run's own 10 s.
-            rec_args = ["-o", str(bag), *(["--use-sim-time"] if lockstep else [])]
+            rec_args = ["-o", str(bag), *(["--use-sim-time"] if lockstep else []), *record_args]
             procs.append(_start("ssmr_tools.recorder", rec_args, out / "record.log", env))
         # odom_timeout is wall clock; in lock-step a slow recorder may hold the simulator
         # back for a while (it waits rather than lose a message), which is no fault; and
