@@ -9,7 +9,8 @@ package_name = "ssmr_stabilizer"
 setup(
     name=package_name,
     version="0.1.0",
-    packages=["ssmr_common", "ssmr_control", "ssmr_sim", "ssmr_tools"],
+    packages=["ssmr_common", "ssmr_ros", "ssmr_control", "ssmr_sim", "ssmr_study", "ssmr_bag",
+              "ssmr_launch"],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -27,13 +28,13 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "ssmr_experiment = ssmr_tools.experiment:main",
-            "ssmr_tune = ssmr_tools.tune:main",
+            "ssmr_experiment = ssmr_study.experiment:main",
+            "ssmr_tune = ssmr_study.tune:main",
             "ssmr_sim = ssmr_sim.sim_node:main",
             "ssmr_controller = ssmr_control.controller_node:main",
-            "ssmr_demo = ssmr_tools.demo:main",
-            "ssmr_record = ssmr_tools.recorder:main",
-            "ssmr_bag = ssmr_tools.bag:main",
+            "ssmr_demo = ssmr_launch.demo:main",
+            "ssmr_record = ssmr_bag.recorder:main",
+            "ssmr_bag = ssmr_bag.cli:main",
         ],
     },
 )

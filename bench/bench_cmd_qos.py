@@ -43,7 +43,7 @@ def driver_main(args) -> int:
     import rclpy
     from geometry_msgs.msg import Twist
 
-    from ssmr_common import ros_qos
+    from ssmr_ros import qos as ros_qos
 
     rclpy.init()
     node = rclpy.create_node(f"driver_{args.driver}")
@@ -82,7 +82,7 @@ def _odometry_source(seconds: float, stopper) -> dict:
     import rclpy
     from nav_msgs.msg import Odometry
 
-    from ssmr_common import ros_qos
+    from ssmr_ros import qos as ros_qos
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.driver:
         return driver_main(args)
-    from ssmr_common import ros_qos
+    from ssmr_ros import qos as ros_qos
 
     res = {"rate_hz": RATE, "stall_s": STALL, "every_s": EVERY, "seconds": args.seconds,
            "sim_now_lifespan_ms": 1e3 * ros_qos.cmd_max_age(RATE), "loadavg": os.getloadavg(),

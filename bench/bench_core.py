@@ -55,8 +55,8 @@ from ssmr_control.params import ControllerParams  # noqa: E402
 from ssmr_control.stabilizer import Stabilizer  # noqa: E402
 from ssmr_sim.driver import RobotDriver  # noqa: E402
 from ssmr_sim.plant import make_plant  # noqa: E402
-from ssmr_tools import closed_loop  # noqa: E402
-from ssmr_tools.experiment import load_params, simulate  # noqa: E402
+from ssmr_study import closed_loop  # noqa: E402
+from ssmr_study.experiment import load_params, simulate  # noqa: E402
 
 CONFIG = ROOT / "config" / "paper_gamma8.yaml"
 MINITRACKER = ROOT / "config" / "minitracker.yaml"
@@ -414,7 +414,7 @@ mark()
 if os.environ["WORKLOAD"] == "closed_loop":
     from ssmr_control.params import ControllerParams
     from ssmr_sim.params import SimParams
-    from ssmr_tools import closed_loop
+    from ssmr_study import closed_loop
     mark()
     ctrl = ControllerParams(discretization="sampled", psi0_from_error=True, z3_deadband=0.005,
                             goal_tolerance=(0.005, 0.005), reengage_tolerance=(0.03, 0.05),

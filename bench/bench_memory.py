@@ -7,7 +7,7 @@ every 20 ms while it lives:
 1. baseline: ``ssmr_sim`` in lock-step driven by the bare rclpy echo node
    (``bench/baseline_nodes.py echo``: answers each Odometry with a Twist, no control law);
 2. ours: the same ``ssmr_sim`` run with ``ssmr_controller`` (and ``ssmr_record`` recording
-   the run's topics to MCAP, when ssmr_tools/recorder.py exists), the 2 kHz Gamma = 8 run of
+   the run's topics to MCAP, when ssmr_bag/recorder.py exists), the 2 kHz Gamma = 8 run of
    config/paper_gamma8.yaml for ``--duration`` sim s;
 3. longer run (``--long-duration`` sim s, 0 = skip): ssmr_sim + ssmr_controller, RSS when
    stepping starts and at the end, and the growth per 10 000 exchanges.
@@ -269,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
                  "machine": {"cores": os.cpu_count(), "python": platform.python_version(),
                              "loadavg_at_start": list(os.getloadavg())}}
     base = DOMAINS[os.getpid() % (len(DOMAINS) - 3)]
-    record = (ROOT / "ssmr_tools" / "recorder.py").exists()
+    record = (ROOT / "ssmr_bag" / "recorder.py").exists()
     ctrl = ["-m", "ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG,
             "-p", "lockstep:=true"]  # lock-step runs: cmd_vel keeps every command
     with tempfile.TemporaryDirectory(prefix="bench_memory_") as tmpd:
@@ -280,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.duration, base, tmp)
             peers = {"ssmr_controller": ctrl}
             if record:
-                peers["ssmr_record"] = ["-m", "ssmr_tools.recorder", "-o", str(tmp / "bag")]
+                peers["ssmr_record"] = ["-m", "ssmr_bag.recorder", "-o", str(tmp / "bag")]
             res["ours"] = run_scenario("ours", peers, args.duration, base + 1, tmp)
         if args.long_duration > 0:
             r = run_scenario("long", {"ssmr_controller": ctrl}, args.long_duration, base + 2, tmp,

@@ -2,14 +2,14 @@
 """The stabilizer against the controllers a skid-steer user would pick instead, same run.
 
 Every controller runs on the package's own plant, driver and metrics
-(``ssmr_tools.experiment.simulate``), with the same velocity limits (0.3 m/s, 3 rad/s)
+(``ssmr_study.experiment.simulate``), with the same velocity limits (0.3 m/s, 3 rad/s)
 and the same goal tolerances, from the same starts and noise seeds:
 
 * ``stabilizer``: the oscillator stabilizer as ``config/minitracker.yaml`` sets it;
 * ``paper settings``: the same sampled-data law with the paper's gains, schedule and
   scaling and none of the extensions (what ``minitracker.yaml`` used to be);
 * ``turn-drive-turn``, ``graceful`` (Nav2's Graceful Controller law), ``polar`` (Aicardi et
-  al.): :mod:`ssmr_tools.peers`.
+  al.): :mod:`ssmr_study.peers`.
 
 Conditions: ``minitracker`` (``config/minitracker.yaml``: dynamic plant, 50 Hz odometry,
 20 ms command delay, noise) and ``paper50`` (the paper's idealised kinematic plant of
@@ -42,9 +42,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ssmr_control.params import ControllerParams  # noqa: E402
-from ssmr_tools import peers  # noqa: E402
-from ssmr_tools.experiment import load_params, simulate  # noqa: E402
-from ssmr_tools.metrics import compute_metrics  # noqa: E402
+from ssmr_study import peers  # noqa: E402
+from ssmr_study.experiment import load_params, simulate  # noqa: E402
+from ssmr_study.metrics import compute_metrics  # noqa: E402
 
 MINITRACKER = ROOT / "config" / "minitracker.yaml"
 PAPER = ROOT / "config" / "paper_gamma8.yaml"

@@ -44,8 +44,8 @@ def _sim_summary(log: Path) -> dict:
 def recorded(config: str, duration: float, out: Path) -> dict:
     from rosbags.highlevel import AnyReader
 
-    from ssmr_tools.demo import run_demo
-    from ssmr_tools.metrics import converged
+    from ssmr_launch.demo import run_demo
+    from ssmr_study.metrics import converged
 
     t0 = time.monotonic()
     rep = run_demo(ROOT / "config" / config, out, lockstep=False, duration=duration)
@@ -65,7 +65,7 @@ def recorded(config: str, duration: float, out: Path) -> dict:
 
 
 def unrecorded(rate: float, seconds: float, out: Path) -> dict:
-    from ssmr_tools.demo import run_demo
+    from ssmr_launch.demo import run_demo
 
     out.mkdir(parents=True, exist_ok=True)
     run_demo(ROOT / "config" / "paper_gamma8.yaml", out, lockstep=False, duration=seconds,
@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     os.environ.update(ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     from ssmr_sim.sim_node import REALTIME_MAX_RATE
-    from ssmr_tools.metrics import fmt
+    from ssmr_study.metrics import fmt
 
     res = {"loadavg_start": os.getloadavg(), "realtime_max_rate_warning_hz": REALTIME_MAX_RATE}
     with tempfile.TemporaryDirectory() as tmp:

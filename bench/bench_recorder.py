@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Benchmark of ssmr_record: 1 kHz Odometry + 1 kHz Twist for --duration s, published by another
-process (ssmr_tools.synthetic); published vs recorded counts per topic, loss, recorder CPU.
+process (ssmr_bag.synthetic); published vs recorded counts per topic, loss, recorder CPU.
 
     .venv/bin/python bench/bench_recorder.py --duration 60 --json runs/bench_recorder.json
 
@@ -101,11 +101,11 @@ def run_once(rate: float, duration: float, executor: str, baseline: bool, depth:
         return p
 
     try:
-        rec = popen([sys.executable, "-m", "ssmr_tools.recorder", "-o", str(out), "--topics",
+        rec = popen([sys.executable, "-m", "ssmr_bag.recorder", "-o", str(out), "--topics",
                      "odom", "cmd_vel", "--executor", executor, "--qos-depth", str(depth)])
         base = popen([sys.executable, "-c", BASELINE, str(depth)]) if baseline else None
         count = int(round(rate * duration))
-        pub = popen([sys.executable, "-m", "ssmr_tools.synthetic", "--kinds", "odom,cmd",
+        pub = popen([sys.executable, "-m", "ssmr_bag.synthetic", "--kinds", "odom,cmd",
                      "--rate", str(rate), "--count", str(count), "--depth", str(depth),
                      "--subscribers", "2" if baseline else "1", "--wait", "60",
                      "--linger", "2"])

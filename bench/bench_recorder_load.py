@@ -5,7 +5,7 @@
         [--qos-depth N] [--json bench/results/recorder_load.json]
 
 ``--parallel`` streams side by side, each on its own ROS domain, each running ``--runs``
-times the lock-step demo of ``config/paper_gamma8.yaml`` (``ssmr_tools.demo.run_demo``:
+times the lock-step demo of ``config/paper_gamma8.yaml`` (``ssmr_launch.demo.run_demo``:
 recorder, controller and simulator, 2 s at 2 kHz), beside ``--busy`` ``yes > /dev/null``
 loops (ended by their PIDs). Each bag is checked: every ``/clock`` tick 0..4000 once, and
 every command of ``controller_state`` also on ``cmd_vel``; the counts of every topic. A run
@@ -73,7 +73,7 @@ def check_bag(bag: Path) -> dict:
 
 def worker(runs: int, record_args: list[str]) -> int:
     """One stream: its own domain, ``runs`` demo runs, a JSON line each."""
-    from ssmr_tools.demo import run_demo
+    from ssmr_launch.demo import run_demo
 
     os.environ["ROS_DOMAIN_ID"] = str(lock_domain(range(180, 200)))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

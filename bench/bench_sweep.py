@@ -46,10 +46,10 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_core import machine  # noqa: E402
 
-from ssmr_tools.experiment import run_point  # noqa: E402
-from ssmr_tools.runparams import BaseParams  # noqa: E402
-from ssmr_tools.sweep import Cluster, InProcess, Plan, make_axis, run_batch, run_sweep  # noqa: E402
-from ssmr_tools.tune import Study, parse_dim, tune  # noqa: E402
+from ssmr_study.experiment import run_point  # noqa: E402
+from ssmr_study.runparams import BaseParams  # noqa: E402
+from ssmr_study.sweep import Cluster, InProcess, Plan, make_axis, run_batch, run_sweep  # noqa: E402
+from ssmr_study.tune import Study, parse_dim, tune  # noqa: E402
 
 CONFIG = ROOT / "config" / "paper_gamma8.yaml"
 
@@ -81,7 +81,7 @@ def serial(plan: Plan) -> dict:
 
 def warm(cluster: Cluster) -> None:
     """Imports and first-call costs on every worker, out of the timed passes."""
-    cluster.client.run(lambda: __import__("ssmr_tools.experiment") and None)
+    cluster.client.run(lambda: __import__("ssmr_study.experiment") and None)
     small = plan_of(4, 0.05)
     with tempfile.TemporaryDirectory() as d:
         run_sweep(small, Path(d), run_point, cluster=cluster, batch=1, progress=False)
@@ -105,7 +105,7 @@ def dask_sweep(cluster: Cluster, plan: Plan, batch: int | None, repeats: int) ->
             wall = time.perf_counter() - t0
             passes.append((wall, cpu_now(cluster) - c0))
         assert res.ran == plan.size() and not res.failed
-    from ssmr_tools.sweep import auto_batch
+    from ssmr_study.sweep import auto_batch
 
     wall, cpu = min(passes)
     return {"workers": cluster.n_workers, "wall_s": wall, "wall_s_all": [w for w, _ in passes],

@@ -185,7 +185,7 @@ def run(args, out: Path, env: dict) -> dict:
     goals: list[dict] = []
     rng = random.Random(args.seed)
     try:
-        procs["ssmr_record"] = start("ssmr_tools.recorder", [
+        procs["ssmr_record"] = start("ssmr_bag.recorder", [
             "-o", str(out / "bag"), "--executor", "single", "--topics", *TOPICS], env,
             logs["ssmr_record"])
         op = Operator()
@@ -334,7 +334,7 @@ def index_bytes_per_chunk(chunks: int = 500) -> float:
     import tempfile
     import tracemalloc
 
-    from ssmr_tools.bagio import BagWriter
+    from ssmr_bag.mcapfile import BagWriter
 
     with tempfile.TemporaryDirectory() as tmp:
         w = BagWriter(Path(tmp) / "b")

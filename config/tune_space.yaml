@@ -1,4 +1,4 @@
-# Search space of `ssmr_tune` (ssmr_tools/tune.py): the MiniTracker (config/minitracker.yaml) from
+# Search space of `ssmr_tune` (ssmr_study/tune.py): the MiniTracker (config/minitracker.yaml) from
 # four starting poses with two noise seeds each, the worst-case settle time to be minimized.
 #   .venv/bin/ssmr_tune --params config/minitracker.yaml --space config/tune_space.yaml \
 #       --trials 100 --out runs/tune

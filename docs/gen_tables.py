@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT))
 from ssmr_common.params import Spec  # noqa: E402
 from ssmr_control.params import CONTROLLER_SPEC  # noqa: E402
 from ssmr_sim.params import SIM_SPEC  # noqa: E402
-from ssmr_tools.metrics import fmt  # noqa: E402
+from ssmr_study.metrics import fmt  # noqa: E402
 
 README = ROOT / "README.md"
 

@@ -12,9 +12,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ssmr_tools.experiment import load_params, simulate  # noqa: E402
-from ssmr_tools.metrics import fmt  # noqa: E402
-from ssmr_tools.plotting import PlotSetup, plot_run, plot_runs  # noqa: E402
+from ssmr_study.experiment import load_params, simulate  # noqa: E402
+from ssmr_study.metrics import fmt  # noqa: E402
+from ssmr_study.plotting import PlotSetup, plot_run, plot_runs  # noqa: E402
 
 IMG = ROOT / "docs" / "img"
 KEYS = ("final_heading_error", "final_position_error", "heading_settle_time",

@@ -15,7 +15,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 
-from ssmr_tools.launching import Robot, robot_actions, shutdown_when_all_exit, truthy
+from ssmr_launch.actions import Robot, robot_actions, shutdown_when_all_exit, truthy
 
 ARGUMENTS = (
     ("config", "minitracker.yaml", "parameter file of all four nodes (see stabilize.launch.py)"),

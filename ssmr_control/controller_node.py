@@ -10,7 +10,7 @@ remapping work.
   ``controller_state`` (std_msgs/Float64MultiArray, fields named in
   ``layout.dim[0].label``), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz),
   ``markers`` (visualization_msgs/MarkerArray: the goal and the (46) bound, on each change
-  and at 1 Hz); QoS in ``ssmr_common/ros_qos.py`` (``lockstep`` keeps every command);
+  and at 1 Hz); QoS in ``ssmr_ros/qos.py`` (``lockstep`` keeps every command);
 * service ``~/enable`` (std_srvs/SetBool): off publishes one stop, then nothing.
 
 Safety: odometry with NaN/Inf, a bad quaternion or another frame is refused with a
@@ -43,12 +43,12 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 from visualization_msgs.msg import MarkerArray
 
-from ssmr_common import ros_qos
 from ssmr_common.angles import yaw_from_quaternion
 from ssmr_common.params import ParameterError
-from ssmr_common.ros_params import Listened, ParameterGuard
-from ssmr_common.ros_shutdown import POLL, init_ros
-from ssmr_common.ros_viz import goal_markers
+from ssmr_ros import qos as ros_qos
+from ssmr_ros.params import Listened, ParameterGuard
+from ssmr_ros.shutdown import POLL, init_ros
+from ssmr_ros.viz import goal_markers
 
 from .params import CONTROLLER_SPEC, ControllerParams
 from .stabilizer import MODE_NAMES, Stabilizer

@@ -6,7 +6,7 @@ parameters, built once from a :class:`~ssmr_control.params.ControllerParams`),
 :class:`LawState` (the oscillator, the scaled time, the mode) and :class:`Command` (one
 sample's command and internals). :class:`ssmr_control.stabilizer.Stabilizer` wraps them for
 the node; the offline closed loop calls them from compiled code
-(:mod:`ssmr_tools.closed_loop`). Each function is marked ``@jitable``: called from Python it
+(:mod:`ssmr_study.closed_loop`). Each function is marked ``@jitable``: called from Python it
 is itself, at the cost of a Python call.
 
 Per sample::

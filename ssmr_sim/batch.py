@@ -1,7 +1,7 @@
 """The simulator side alone, offline and compiled: the driver and plant through given commands.
 
 :func:`run_driver_py` drives the jitable driver and plant functions of :mod:`ssmr_sim.driver`
-exactly as :func:`ssmr_tools.closed_loop.run` drives a :class:`~ssmr_sim.driver.RobotDriver`:
+exactly as :func:`ssmr_study.closed_loop.run` drives a :class:`~ssmr_sim.driver.RobotDriver`:
 at each odometry time ``t = k T`` the odometry is measured, command ``k`` is sent at ``t``,
 and the plant advances to ``(k + 1) T``; with every driver condition off (``trivial``) the
 plant is stepped directly, ``substeps`` times per period. It is written once, in the subset

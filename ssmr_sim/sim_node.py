@@ -15,7 +15,7 @@ answers it, then integrates the next period; a run is then deterministic and as 
 the machine allows. Both start once ``wait_subscribers`` readers are there (a recorder
 then has the run from its first message). ``duration`` (sim s) ends the node cleanly.
 Service ``~/reset`` (std_srvs/Trigger) puts the robot back at ``initial_pose`` and sim time
-back to 0. QoS: ``ssmr_common/ros_qos.py``.
+back to 0. QoS: ``ssmr_ros/qos.py``.
 """
 
 from __future__ import annotations
@@ -32,11 +32,11 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from ssmr_common import ros_qos
 from ssmr_common.params import ParameterError
-from ssmr_common.ros_params import Listened, ParameterGuard
-from ssmr_common.ros_shutdown import POLL, StopRequest, init_ros
-from ssmr_common.ros_viz import RobotMarkers, TfPublisher
+from ssmr_ros import qos as ros_qos
+from ssmr_ros.params import Listened, ParameterGuard
+from ssmr_ros.shutdown import POLL, StopRequest, init_ros
+from ssmr_ros.viz import RobotMarkers, TfPublisher
 
 from .driver import RobotDriver
 from .params import SIM_SPEC, SimParams

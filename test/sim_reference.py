@@ -159,7 +159,7 @@ def digest(rows: np.ndarray) -> str:
 
 def commands_from_closed_loops() -> dict[str, np.ndarray]:
     """The inputs: commands of closed-loop runs (the controller of the time), float32-rounded."""
-    from ssmr_tools.experiment import load_params, simulate
+    from ssmr_study.experiment import load_params, simulate
 
     out = {}
     for key, cfg, dur in (("cmd_gamma8", "paper_gamma8.yaml", 1.5),

@@ -15,13 +15,13 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from ssmr_bag import cli as bagcli
+from ssmr_bag.mcapfile import BagWriter, salvage
 from ssmr_common.yaml_params import load_node_params
 from ssmr_control.params import ControllerParams
 from ssmr_sim.params import SimParams
-from ssmr_tools import bag as bagcli
-from ssmr_tools.bagio import BagWriter, salvage
-from ssmr_tools.experiment import load_params, simulate
-from ssmr_tools.metrics import RunData, compute_metrics
+from ssmr_study.experiment import load_params, simulate
+from ssmr_study.metrics import RunData, compute_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = str(ROOT / "config" / "paper_gamma8.yaml")
@@ -319,7 +319,7 @@ def test_bad_input(tmp_path, sim, capsys):
 def test_cli_process_exit_codes(tmp_path):
     """As an executable: exit code 1, one line on stderr, no traceback."""
     (tmp_path / "text.txt").write_text("hello\n")
-    p = subprocess.run([sys.executable, "-m", "ssmr_tools.bag", "report", str(tmp_path / "text.txt")],
+    p = subprocess.run([sys.executable, "-m", "ssmr_bag.cli", "report", str(tmp_path / "text.txt")],
                        capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert p.returncode == 1 and "Traceback" not in p.stderr
     assert p.stderr.strip().count("\n") == 0 and "not a rosbag2 bag" in p.stderr

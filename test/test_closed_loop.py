@@ -27,8 +27,8 @@ from ssmr_control.law import (
     law_reset,
 )
 from ssmr_control.stabilizer import Stabilizer
-from ssmr_tools import closed_loop
-from ssmr_tools.experiment import load_params
+from ssmr_study import closed_loop
+from ssmr_study.experiment import load_params
 
 from conftest import ROOT
 

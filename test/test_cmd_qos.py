@@ -20,8 +20,8 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 
-from ssmr_common import ros_qos
 from ssmr_control.controller_node import ControllerNode
+from ssmr_ros import qos as ros_qos
 from ssmr_sim.sim_node import SimNode
 
 from conftest import ROOT

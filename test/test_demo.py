@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from ssmr_tools.demo import main as demo_main
-from ssmr_tools.demo import run_demo
-from ssmr_tools.experiment import load_params, simulate
+from ssmr_launch.demo import main as demo_main
+from ssmr_launch.demo import run_demo
+from ssmr_study.experiment import load_params, simulate
 
 from conftest import ROOT
 
@@ -80,7 +80,7 @@ def test_realtime_demo_settles_and_records_from_the_first_message(ros_env, tmp_p
     assert m["duration"] == pytest.approx(20.0) and m["samples"] == 1001
     counts, _ = _bag_counts(out / "bag")
     assert counts["/odom"] == 1001  # from the first message, t = 0, to the last
-    from ssmr_tools.metrics import converged
+    from ssmr_study.metrics import converged
 
     assert converged(m, 0.05), m
 

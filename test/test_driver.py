@@ -10,7 +10,7 @@ from ssmr_sim.driver import RobotDriver, limit
 from ssmr_sim.dynamic import DynamicPlant
 from ssmr_sim.params import SimParams
 from ssmr_sim.plant import KinematicPlant, make_plant
-from ssmr_tools.experiment import load_params, simulate
+from ssmr_study.experiment import load_params, simulate
 
 from conftest import ROOT
 

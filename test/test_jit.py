@@ -45,7 +45,7 @@ def test_jitable_returns_the_function_itself_and_registers_it():
 def test_the_nodes_and_the_cores_never_import_numba():
     out = _python("""
         import sys
-        import ssmr_sim.sim_node, ssmr_control.controller_node, ssmr_tools.recorder
+        import ssmr_sim.sim_node, ssmr_control.controller_node, ssmr_bag.recorder
         import ssmr_sim.driver, ssmr_sim.dynamic, ssmr_sim.plant, ssmr_sim.friction
         from ssmr_sim.driver import RobotDriver
         from ssmr_sim.params import SimParams

@@ -10,7 +10,7 @@ from nav_msgs.msg import Odometry
 from visualization_msgs.msg import MarkerArray
 
 from ssmr_control.params import ControllerParams
-from ssmr_tools.metrics import RunData, compute_metrics, converged
+from ssmr_study.metrics import RunData, compute_metrics, converged
 
 from conftest import ROOT
 from rosproc import Capture, start, stop
@@ -89,7 +89,7 @@ def test_lockstep_gamma8_converges_over_dds(ros_env, tmp_path):
     assert m["max_abs_vx_omega"] <= 8.0
     assert m["icr_outside_fraction"] < 0.01
     # The same numbers as the offline closed loop: same core, same sampling.
-    from ssmr_tools.experiment import load_params, simulate
+    from ssmr_study.experiment import load_params, simulate
 
     off = simulate(*load_params([CONFIG]), E2E_DURATION, 2000.0).metrics
     assert m["final_position_error"] == pytest.approx(off["final_position_error"], abs=1e-9)

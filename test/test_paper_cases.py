@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from ssmr_tools.experiment import load_params, main, simulate
-from ssmr_tools.metrics import converged
+from ssmr_study.experiment import load_params, main, simulate
+from ssmr_study.metrics import converged
 
 from conftest import ROOT
 
@@ -40,7 +40,7 @@ def test_gamma40_skids_in_the_first_seconds(runs):
     m = r.metrics
     assert m["max_abs_vx_omega"] > 8.83  # beyond (16)
     assert m["max_abs_vx_omega"] <= 40.0
-    from ssmr_tools.metrics import icr_outside_mask
+    from ssmr_study.metrics import icr_outside_mask
 
     t = r.column("t")
     out = icr_outside_mask(r.column("v_y"), r.column("omega"), 0.039, 0.039)

@@ -141,7 +141,7 @@ def test_shipped_configs_apply_in_any_namespace(tmp_path, ros_env):
 
 
 def test_old_style_and_wildcard_files_still_load(tmp_path):
-    from ssmr_tools.experiment import load_params
+    from ssmr_study.experiment import load_params
 
     (tmp_path / "old.yaml").write_text(
         "ssmr_controller:\n  ros__parameters: {gamma: 20.0}\n"

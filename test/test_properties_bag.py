@@ -22,8 +22,8 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from test_bag import _msgs, write_ours
 
-from ssmr_tools import bag as bagcli
-from ssmr_tools.experiment import load_params, simulate
+from ssmr_bag import cli as bagcli
+from ssmr_study.experiment import load_params, simulate
 
 from conftest import ROOT
 from props import examples

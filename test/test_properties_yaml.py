@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 
 from ssmr_control.params import CONTROLLER_SPEC
 from ssmr_sim.params import SIM_SPEC
-from ssmr_tools import experiment
+from ssmr_study import experiment
 
 from conftest import ROOT, release_domain, unique_domain_id
 from props import examples, spec_values
@@ -136,7 +136,7 @@ def test_experiment_takes_a_file_or_refuses_it_in_one_line(data):
 def test_experiment_executable(data, tmp_path_factory):
     path = tmp_path_factory.mktemp("yaml") / "params.yaml"
     path.write_bytes(data)
-    p = subprocess.run([sys.executable, "-m", "ssmr_tools.experiment", "--params", str(path),
+    p = subprocess.run([sys.executable, "-m", "ssmr_study.experiment", "--params", str(path),
                         "--duration", "0.01", "--no-plot", "--out", str(path.parent / "run")],
                        capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert p.returncode in (0, 2), p.stderr

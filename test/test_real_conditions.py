@@ -34,8 +34,8 @@ Measured (``.venv/bin/python test/test_real_conditions.py --seeds 16``; 20 s run
 import numpy as np
 import pytest
 
-from ssmr_tools.experiment import load_params, simulate
-from ssmr_tools.metrics import heading_error
+from ssmr_study.experiment import load_params, simulate
+from ssmr_study.metrics import heading_error
 
 from conftest import ROOT
 

@@ -1,4 +1,4 @@
-"""ssmr_record on a real DDS stream: a synthetic publisher process (ssmr_tools.synthetic)
+"""ssmr_record on a real DDS stream: a synthetic publisher process (ssmr_bag.synthetic)
 publishes known values and counts, the recorder process writes the bag, and the bag is read
 back with rosbags' AnyReader and with mcap's reader."""
 
@@ -16,8 +16,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from ssmr_tools import bag as bagcli
-from ssmr_tools.synthetic import GOAL, STATE_FIELDS, cmd_values, odom_values
+from ssmr_bag import cli as bagcli
+from ssmr_bag.synthetic import GOAL, STATE_FIELDS, cmd_values, odom_values
 
 ROOT = Path(__file__).resolve().parents[1]
 TOPICS = {
@@ -60,7 +60,7 @@ def finish(p, timeout=30.0):
 
 def publish(procs, env, *args, timeout=60.0):
     """Run the synthetic publisher to the end; its counts per kind."""
-    code, out, err = finish(start(procs, env, "ssmr_tools.synthetic", *args), timeout)
+    code, out, err = finish(start(procs, env, "ssmr_bag.synthetic", *args), timeout)
     assert code == 0, err
     res = json.loads(out.strip().splitlines()[-1])
     assert res["matched"], "the recorder never subscribed"
@@ -68,7 +68,7 @@ def publish(procs, env, *args, timeout=60.0):
 
 
 def record_run(procs, env, out, pub_args, stop=signal.SIGINT, rec_args=()):
-    rec = start(procs, env, "ssmr_tools.recorder", "-o", out, *rec_args)
+    rec = start(procs, env, "ssmr_bag.recorder", "-o", out, *rec_args)
     counts = publish(procs, env, *pub_args)
     rec.send_signal(stop)
     code, so, se = finish(rec)
@@ -230,9 +230,9 @@ def test_record_sigterm_namespace_sim_time_stamped(tmp_path, ros_env, procs, cap
 
 def test_sigkill_leaves_a_recoverable_bag(tmp_path, ros_env, procs, capsys):
     out = tmp_path / "killed"
-    rec = start(procs, ros_env, "ssmr_tools.recorder", "-o", out, "--topics", "odom", "cmd_vel",
+    rec = start(procs, ros_env, "ssmr_bag.recorder", "-o", out, "--topics", "odom", "cmd_vel",
                 "--chunk-size", 32768, "--flush-interval", 0.2)
-    pub = start(procs, ros_env, "ssmr_tools.synthetic", "--rate", 1000, "--count", 20000,
+    pub = start(procs, ros_env, "ssmr_bag.synthetic", "--rate", 1000, "--count", 20000,
                 "--kinds", "odom,cmd")
     mcap = out / "killed_0.mcap"
     deadline = time.monotonic() + 40
@@ -265,14 +265,14 @@ def test_sigkill_leaves_a_recoverable_bag(tmp_path, ros_env, procs, capsys):
 def test_max_duration_and_bad_output(tmp_path, ros_env, procs):
     out = tmp_path / "empty"
     t = time.monotonic()
-    code, so, se = finish(start(procs, ros_env, "ssmr_tools.recorder", "-o", out,
+    code, so, se = finish(start(procs, ros_env, "ssmr_bag.recorder", "-o", out,
                                 "--max-duration", 1))
     assert code == 0, se
     assert time.monotonic() - t < 20
     assert "ssmr_record:" in so and "0 messages" in so
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == 0 and meta["version"] == 9
-    code, so, se = finish(start(procs, ros_env, "ssmr_tools.recorder", "-o", out))
+    code, so, se = finish(start(procs, ros_env, "ssmr_bag.recorder", "-o", out))
     assert code == 2 and "exists already" in se and "Traceback" not in se
 
 
@@ -284,9 +284,9 @@ def test_a_recorder_far_behind_loses_nothing(tmp_path, ros_env, procs):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from ssmr_common.ros_qos import DEEP
-    from ssmr_tools.bagio import BagWriter
-    from ssmr_tools.recorder import DEFAULT_QOS_DEPTH, Recorder, drain
+    from ssmr_bag.mcapfile import BagWriter
+    from ssmr_bag.recorder import DEFAULT_QOS_DEPTH, Recorder, drain
+    from ssmr_ros.qos import DEEP
 
     count = 3000
     ctx = rclpy.Context()
@@ -299,7 +299,7 @@ def test_a_recorder_far_behind_loses_nothing(tmp_path, ros_env, procs):
         bag = BagWriter(tmp_path / "behind")
         rec = Recorder(node, bag, ["odom", "cmd_vel"], DEFAULT_QOS_DEPTH)
         assert DEFAULT_QOS_DEPTH >= DEEP  # a recorder no shallower than the writers
-        pub = start(procs, ros_env, "ssmr_tools.synthetic", "--kinds", "odom,cmd", "--rate",
+        pub = start(procs, ros_env, "ssmr_bag.synthetic", "--kinds", "odom,cmd", "--rate",
                     3000, "--count", count, "--depth", 10000, "--wait", 60, "--linger", 1)
         deadline = time.monotonic() + 60
         while len(rec.subscriptions) < 2 and time.monotonic() < deadline:

@@ -5,7 +5,7 @@ import signal
 
 import pytest
 
-from ssmr_common.ros_shutdown import StopRequest
+from ssmr_ros.shutdown import StopRequest
 
 
 @pytest.fixture

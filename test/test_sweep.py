@@ -9,10 +9,10 @@ import sys
 
 import pytest
 
-from ssmr_tools.experiment import load_params, main, simulate
-from ssmr_tools.results import read_table
-from ssmr_tools.runparams import BaseParams, Key, node_sections, parse_key
-from ssmr_tools.sweep import Plan, SweepError, parse_axis, run_dir_name
+from ssmr_study.experiment import load_params, main, simulate
+from ssmr_study.results import read_table
+from ssmr_study.runparams import BaseParams, Key, node_sections, parse_key
+from ssmr_study.sweep import Plan, SweepError, parse_axis, run_dir_name
 
 from conftest import ROOT
 from daskproc import DaskProcesses, live_members, module_cluster, wait_until
@@ -36,12 +36,12 @@ LONG_RUNS = 40
 SLOW = [("20" if a == "6" else a) for a in LONG]
 
 
-#: ``python -m ssmr_tools.experiment`` as a terminal's foreground job starts it: with Ctrl-C
+#: ``python -m ssmr_study.experiment`` as a terminal's foreground job starts it: with Ctrl-C
 #: at its default (KeyboardInterrupt). A suite started in the background of a script (``cmd
 #: &``) has SIGINT ignored, and its children inherit that (Python then installs no handler).
 _FOREGROUND = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler);"
                " sys.argv[0] = 'ssmr_experiment';"
-               " runpy.run_module('ssmr_tools.experiment', run_name='__main__', alter_sys=True)")
+               " runpy.run_module('ssmr_study.experiment', run_name='__main__', alter_sys=True)")
 
 
 def cli(*args, compiled: bool = False, **kw) -> subprocess.Popen:
@@ -132,7 +132,7 @@ def test_bad_sweep_values_are_refused_before_anything_runs(tmp_path):
     }
     code = (
         "import json, sys\n"
-        "from ssmr_tools.experiment import main\n"
+        "from ssmr_study.experiment import main\n"
         "out = []\n"
         f"for i, s in enumerate({list(cases)!r}):\n"
         f"    rc = main(['--params', {PAPER!r}, '--duration', '1', '--sweep', s,"
@@ -155,7 +155,7 @@ def test_bad_sweep_values_are_refused_before_anything_runs(tmp_path):
 
 
 def test_a_single_run_imports_no_sweep_machinery():
-    code = ("import sys\nimport ssmr_tools.experiment, ssmr_control.controller_node,"
+    code = ("import sys\nimport ssmr_study.experiment, ssmr_control.controller_node,"
             " ssmr_sim.sim_node\n"
             "print([m for m in ('distributed', 'dask', 'pyarrow', 'optuna', 'tqdm')"
             " if m in sys.modules])\n")
@@ -183,8 +183,8 @@ def test_rows_hold_the_swept_values_and_the_runs_metrics(reference):
 
 
 def test_local_cluster_with_two_workers_equals_the_serial_run(tmp_path, reference):
-    from ssmr_tools.experiment import run_point
-    from ssmr_tools.sweep import Cluster, run_sweep
+    from ssmr_study.experiment import run_point
+    from ssmr_study.sweep import Cluster, run_sweep
 
     plan = Plan(BaseParams.load([PAPER]), [parse_axis("ssmr_controller.gamma=4,8"),
                                            parse_axis("ssmr_sim.initial_pose=[0,1,0],[0.5,0.5,1]")],

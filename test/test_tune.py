@@ -5,9 +5,9 @@ import json
 
 import pytest
 
-from ssmr_tools import experiment, tune
-from ssmr_tools.results import read_table
-from ssmr_tools.tune import (
+from ssmr_study import experiment, tune
+from ssmr_study.results import read_table
+from ssmr_study.tune import (
     Constraint,
     Objective,
     TrialResult,

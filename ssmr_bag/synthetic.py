@@ -1,6 +1,6 @@
 """A synthetic run on the topics of the nodes, at known values and counts (tests, benchmark).
 
-``python -m ssmr_tools.synthetic --rate 1000 --count 5000`` publishes, at each of ``count``
+``python -m ssmr_bag.synthetic --rate 1000 --count 5000`` publishes, at each of ``count``
 ticks ``k``: Odometry on ``odom`` (pose x = k/1000 m, y = -k/1000 m, heading 0.001 k rad,
 twist v_x = k/100, v_y = 0, omega = 1, header stamp = k/rate s), a command on ``cmd_vel``
 (v_x = k/100, omega = -k/1000; TwistStamped with ``--stamped``), Float64MultiArray on
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-    from ssmr_common.ros_qos import wait_acked
+    from ssmr_ros.qos import wait_acked
 
     rclpy.init()
     node = rclpy.create_node("ssmr_synthetic", namespace=args.ns or None)

@@ -59,10 +59,10 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
     truth at the odometry times (the metrics judge the real robot). With the conditions
     off this is the plain zero-order hold of the plant at the control rate.
     ``controller``: another controller with the stabilizer's interface (``compute``,
-    ``advance``; :mod:`ssmr_tools.peers`) in its place; ``ctrl`` still sets the metrics.
+    ``advance``; :mod:`ssmr_study.peers`) in its place; ``ctrl`` still sets the metrics.
     ``pushes``: ``(t, dx, dy)`` shoves of the robot in its body frame (m) at time t (s).
 
-    The stabilizer runs in the compiled loop (:func:`ssmr_tools.closed_loop.run_law`) when
+    The stabilizer runs in the compiled loop (:func:`ssmr_study.closed_loop.run_law`) when
     numba is active (:mod:`ssmr_common.jit`), else, like any other controller, through the
     objects: the same rows to the bit.
     """

@@ -22,9 +22,9 @@ from collections import Counter
 from datetime import datetime
 from pathlib import Path
 
-from ssmr_common.ros_shutdown import StopRequest
+from ssmr_ros.shutdown import StopRequest
 
-from .bagio import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter, qos_dict
+from .mcapfile import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter, qos_dict
 
 #: The topics of a run (relative names resolve in the node's namespace).
 DEFAULT_TOPICS = ("odom", "cmd_vel", "goal_pose", "controller_state", "markers", "/tf",
@@ -34,7 +34,7 @@ DRAIN_IDLE, DRAIN_LIMIT = 0.1, 2.0  # s: after a stop, take queued messages unti
 #: History of each subscription: how far the recorder may fall behind (samples a topic)
 #: before its readers drop the oldest. A busy machine starves it for a second or more while
 #: the nodes run on (lock-step at 2 kHz: 1 000 samples in 0.5 s); memory is taken only when
-#: it is behind. As deep as the lock-step writers' own history (``ssmr_common.ros_qos.DEEP``).
+#: it is behind. As deep as the lock-step writers' own history (``ssmr_ros.qos.DEEP``).
 DEFAULT_QOS_DEPTH = 10000
 
 

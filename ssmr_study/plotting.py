@@ -108,7 +108,7 @@ def plot_runs(runs: list[tuple[str, RunData]], setup: PlotSetup, path: Path,
 
 
 def plot_run(res, path: Path) -> Path:
-    """Figure of an offline :class:`ssmr_tools.experiment.Result`."""
+    """Figure of an offline :class:`ssmr_study.experiment.Result`."""
     c, s = res.controller, res.sim
     setup = PlotSetup(c.goal, s.a, s.b, c.gamma, c.epsilon, c.k2)
     title = (f"Gamma = {c.gamma:g}, control {res.metrics['control_rate']:g} Hz,"

@@ -7,7 +7,7 @@ returns their rows (plain values: the swept parameters, every metric, ``converge
 ``error``). :class:`Cluster` holds the Dask client, on an embedded LocalCluster or on a
 scheduler; the client gathers every result itself, so a task whose worker dies is run again
 elsewhere by the scheduler and nothing is lost. :func:`run_sweep` writes the rows to
-``DIR/results.parquet`` as they come (:mod:`ssmr_tools.results`) and skips the points the
+``DIR/results.parquet`` as they come (:mod:`ssmr_study.results`) and skips the points the
 table already holds, which is how an interrupted sweep resumes.
 
 Dask, pyarrow and tqdm are imported only when a sweep runs: a single run, and the nodes,
@@ -35,7 +35,7 @@ from .results import TableWriter, read_table
 from .runparams import SPECS, BaseParams, Key, parse_key, plain
 
 #: ``run_one(ctrl, sim, duration, control_rate, out, plot) -> metrics``: one run (and its
-#: per-run outputs in ``out`` if not None), e.g. :func:`ssmr_tools.experiment.run_point`.
+#: per-run outputs in ``out`` if not None), e.g. :func:`ssmr_study.experiment.run_point`.
 RunOne = Callable[..., Mapping[str, Any]]
 
 #: A batch never holds more runs than this, and the auto size leaves this many tasks per
@@ -290,7 +290,7 @@ class Cluster:
             self.cluster = LocalCluster(
                 n_workers=self.workers or default_workers(), threads_per_worker=1,
                 processes=True, dashboard_address=":0", silence_logs=logging.CRITICAL,
-                preload=["ssmr_tools.dask_setup"])
+                preload=["ssmr_study.dask_setup"])
             self.client = Client(self.cluster)
         return self
 

@@ -74,7 +74,7 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
              real_time_factor: float = 1.0, record: bool = True, extra: list[str] = (),
              record_args: list[str] = ()) -> dict:
     """Run the nodes, record, and return the report of the bag (see module docstring)."""
-    from .experiment import load_params
+    from ssmr_study.experiment import load_params
 
     # Refuse a bad file before starting anything (the nodes would refuse it too).
     _, sim_params = load_params([str(params)])
@@ -91,7 +91,7 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
         if record:
             # Lock-step: log times on sim time, so that the bag spans the run's own 10 s.
             rec_args = ["-o", str(bag), *(["--use-sim-time"] if lockstep else []), *record_args]
-            procs.append(_start("ssmr_tools.recorder", rec_args, out / "record.log", env))
+            procs.append(_start("ssmr_bag.recorder", rec_args, out / "record.log", env))
         # odom_timeout is wall clock; in lock-step a slow recorder may hold the simulator
         # back for a while (it waits rather than lose a message), which is no fault; and
         # the recorder must get every command (lockstep: cmd_vel keeps them all).
@@ -129,8 +129,8 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
         raise RuntimeError(f"a node exited with code {codes}: see the logs in {out}")
     if not record:
         return {"wall_time": wall}
-    from .bag import main as bag_main
-    from .bag import report
+    from ssmr_bag.cli import main as bag_main
+    from ssmr_bag.cli import report
 
     # Sim time: the odometry stamps (the run's own clock), not when the messages arrived.
     rep = report(bag, params=[str(params)], stamps="header")
@@ -180,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         print("ssmr_demo: interrupted; the nodes were stopped", file=sys.stderr)
         return 130
     if "metrics" in rep:
-        from .metrics import converged, fmt
+        from ssmr_study.metrics import converged, fmt
 
         m = rep["metrics"]
         print(f"ssmr_demo: {out}: {'lock-step' if args.lockstep else 'real time'},"

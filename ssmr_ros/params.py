@@ -29,8 +29,8 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from .params import Param, ParameterError, Spec
-from .yaml_params import is_builtin_param
+from ssmr_common.params import Param, ParameterError, Spec
+from ssmr_common.yaml_params import is_builtin_param
 
 
 def descriptor(p: Param) -> ParameterDescriptor:

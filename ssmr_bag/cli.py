@@ -2,8 +2,8 @@
 
 Any rosbag2 bag (MCAP or sqlite3; ours from ``ssmr_record`` or one from ``ros2 bag record``)
 is read with rosbags' AnyReader. ``report`` computes the metrics of
-:func:`ssmr_tools.metrics.compute_metrics` from the odometry and the commands in the bag,
-``plot`` draws the four-panel figure of :func:`ssmr_tools.plotting.plot_runs`.
+:func:`ssmr_study.metrics.compute_metrics` from the odometry and the commands in the bag,
+``plot`` draws the four-panel figure of :func:`ssmr_study.plotting.plot_runs`.
 Times are the run's own (the odometry header stamps, sim time in a simulated run), in s
 from the first odometry message; ``--stamps receive`` takes the bag's log (receive) times.
 """
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .bagio import BagError, recover, salvage
+from .mcapfile import BagError, recover, salvage
 
 ODOM = "nav_msgs/msg/Odometry"
 TWISTS = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
@@ -194,7 +194,7 @@ def load_run(reader, odom_topic: str | None = None, cmd_topic: str | None = None
     a Twist, the stamp of the last odometry received before it: the run's own clock, right
     whatever the recorder's clock was; ``receive`` takes the log (receive) times.
     """
-    from .metrics import RunData
+    from ssmr_study.metrics import RunData
 
     if stamps not in ("receive", "header"):
         raise CliError(f"stamps must be 'receive' or 'header' (got {stamps!r})")
@@ -269,7 +269,7 @@ def _params(paths: list[str] | None):
 
     if not paths:
         return ControllerParams(), SimParams()
-    from .experiment import load_params
+    from ssmr_study.experiment import load_params
 
     try:
         return load_params(paths)
@@ -329,7 +329,7 @@ def report(bag: str | Path, goal=None, params: list[str] | None = None,
            odom: str | None = None, cmd: str | None = None,
            stamps: str = "header") -> dict[str, Any]:
     """The report of one bag (what ``ssmr_bag report --json`` prints). Raises CliError."""
-    from .metrics import compute_metrics
+    from ssmr_study.metrics import compute_metrics
 
     ctrl, sim = _params(params)
     with open_bag(bag) as reader:
@@ -344,7 +344,7 @@ def report(bag: str | Path, goal=None, params: list[str] | None = None,
 
 
 def cmd_report(args) -> int:
-    from .metrics import converged, fmt
+    from ssmr_study.metrics import converged, fmt
 
     rep = report(args.bag, args.goal, args.params, args.odom, args.cmd, args.stamps)
     if rep["topics"]["cmd"] is None:
@@ -365,7 +365,7 @@ def cmd_report(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from .plotting import PlotSetup, plot_runs
+    from ssmr_study.plotting import PlotSetup, plot_runs
 
     out = Path(args.output)
     if out.suffix.lower() not in (".png", ".svg", ".pdf"):

@@ -22,7 +22,7 @@ from collections import deque
 from geometry_msgs.msg import Point, TransformStamped
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .ros_qos import marker_pub, tf_pub
+from .qos import marker_pub, tf_pub
 
 try:  # on every ROS install; not on PyPI (see the module docstring)
     from tf2_msgs.msg import TFMessage

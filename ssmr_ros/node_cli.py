@@ -11,8 +11,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .params import Spec
-from .yaml_params import read_yaml
+from ssmr_common.params import Spec
+from ssmr_common.yaml_params import read_yaml
 
 USAGE_EXIT = 2  # bad command line, bad parameter: as argparse and the nodes' ParameterError
 

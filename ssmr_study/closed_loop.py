@@ -4,13 +4,13 @@ Two forms, tested to give the same rows bit for bit:
 
 * :func:`run`: any controller object with the stabilizer's interface (``compute``,
   ``advance``; a :class:`~ssmr_control.stabilizer.Stabilizer` or a peer of
-  :mod:`ssmr_tools.peers`) and a :class:`~ssmr_sim.driver.RobotDriver`, in Python;
+  :mod:`ssmr_study.peers`) and a :class:`~ssmr_sim.driver.RobotDriver`, in Python;
 * :func:`run_law`: the stabilizer's and the simulator's jitable functions
   (:mod:`ssmr_control.law`, :mod:`ssmr_sim.driver`) in one loop written in numba's subset,
   compiled by :func:`ssmr_common.jit.compile_fast` (cached) when numba is there. The same
   functions run in the nodes: nothing of the law or the plant is written twice.
 
-:func:`ssmr_tools.experiment.simulate` takes the compiled loop for the stabilizer when numba
+:func:`ssmr_study.experiment.simulate` takes the compiled loop for the stabilizer when numba
 is active, else :func:`run`.
 """
 

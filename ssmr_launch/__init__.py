@@ -1,0 +1,1 @@
+"""Launch helpers: the actions the launch files share, and ``ssmr_demo``."""
