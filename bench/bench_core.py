@@ -53,8 +53,7 @@ sys.path.insert(0, str(ROOT))
 from ssmr_common import jit  # noqa: E402
 from ssmr_control.params import ControllerParams  # noqa: E402
 from ssmr_control.stabilizer import Stabilizer  # noqa: E402
-from ssmr_sim.driver import RobotDriver  # noqa: E402
-from ssmr_sim.plant import make_plant  # noqa: E402
+from ssmr_sim.driver import RobotDriver, make_plant  # noqa: E402
 from ssmr_study import closed_loop  # noqa: E402
 from ssmr_study.experiment import load_params, simulate  # noqa: E402
 

@@ -51,128 +51,26 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 from ssmr_common.angles import wrap
 from ssmr_common.jit import jitable
 
-from .params import ControllerParams
+from .law_types import (
+    ALIGNING,
+    APPROACHING,
+    HOLDING,
+    TRACKING,
+    Command,
+    LawConsts,
+    LawState,
+)
+from .oscillator import rotate, schedule
 from .sampled import plan_sampled
+from .transform import to_robot, to_x
 
-TRACKING = 0  #: the law (21)-(33) drives the robot to the goal
-HOLDING = 1  #: inside goal_tolerance: zero command until pushed out of reengage_tolerance
-ALIGNING = 2  #: the law turns the robot in place to face the goal (initial rotation)
-APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
-MODE_NAMES = ("tracking", "holding", "aligning", "approaching")
-
-SCALING_CODES = {"paper": 0, "sqrt": 1, "none": 2}
 _SPENT = math.log(10.0)  # alpha tau past which the schedule (44) is within 10 % of its start
 _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
-
-
-class LawConsts(NamedTuple):
-    """A :class:`ControllerParams` as plain numbers (:func:`law_consts`)."""
-
-    gx: float  # goal (m, m, rad)
-    gy: float
-    gth: float
-    gamma: float
-    rho: float
-    k1: float
-    k2: float
-    e1: float  # epsilon
-    e2: float
-    e3: float
-    a1: float  # alpha
-    a2: float
-    p01: float  # psi0 (or [swing, reach] with from_error)
-    p02: float
-    xi01: float  # xi0
-    xi02: float
-    scaling: int  # SCALING_CODES
-    v_max: float
-    omega_max: float
-    sampled: bool  # discretization 'sampled'
-    z3_bandwidth: float
-    from_error: bool  # psi0_from_error
-    deadband: float  # z3_deadband
-    rotation_tol: float  # initial_rotation_tolerance
-    holds: bool
-    tol_xy: float  # goal_tolerance
-    tol_yaw: float
-    re_xy: float  # reengage_tolerance
-    re_yaw: float
-
-
-class LawState(NamedTuple):
-    """The controller's state between samples."""
-
-    xi1: float  # the oscillator (29), a unit vector
-    xi2: float
-    tau: float  # scaled time tau_s (49) since the start (s)
-    th_err: float  # theta~, unwrapped across the +-pi cut
-    th_prev: float  # the heading of the last sample
-    has_th: bool  # th_err is defined (false right after a start)
-    rate: float  # phase of xi to advance per second of real time (kappa u_omega)
-    dtau: float  # kappa: scaled time per second of real time
-    g10: float  # psi_i(0) - eps_i of this start (44)
-    g20: float
-    lgx: float  # the goal the law runs to (the initial rotation has its own)
-    lgy: float
-    lgth: float
-    mode: int
-    fresh: bool  # fit at the next sample (it needs the pose)
-    outside: int  # samples in a row with z3 outside twice its band, the schedule spent
-
-
-class Command(NamedTuple):
-    """One sample's command and internals (for diagnostics and recording)."""
-
-    v_x: float  # saturated command kappa * v_x (m/s)
-    omega: float  # saturated command kappa * omega (rad/s)
-    v_x_nominal: float  # eta before scaling (in scaled time)
-    omega_nominal: float
-    s: float  # (48)
-    kappa: float  # (50), corrected
-    x1: float
-    x2: float
-    x3: float
-    z1: float
-    z2: float
-    z3: float
-    psi1: float
-    psi2: float
-    xi1: float
-    xi2: float
-    u_omega: float  # (33), per unit of scaled time (rad)
-    tau_s: float  # (49) (s)
-    theta_err: float  # unwrapped theta~ (rad)
-    z3_residual: float  # sampled law: z3(+) minus its target (0: met exactly)
-    mode: int  # TRACKING, HOLDING, ALIGNING or APPROACHING
-
-    @property
-    def saturated(self) -> bool:
-        return self.kappa < 1.0
-
-
-#: The command before any sample: at rest, kappa 1.
-IDLE = Command(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-               0.0, 0.0, 0.0, 0.0, TRACKING)
-
-
-def law_consts(p: ControllerParams) -> LawConsts:
-    """The :class:`LawConsts` of validated parameters."""
-    return LawConsts(
-        float(p.goal[0]), float(p.goal[1]), float(p.goal[2]), float(p.gamma), float(p.rho),
-        float(p.k1), float(p.k2), float(p.epsilon[0]), float(p.epsilon[1]),
-        float(p.epsilon[2]), float(p.alpha[0]), float(p.alpha[1]), float(p.psi0[0]),
-        float(p.psi0[1]), float(p.xi0[0]), float(p.xi0[1]), SCALING_CODES[p.scaling],
-        float(p.v_max), float(p.omega_max), p.discretization == "sampled",
-        float(p.z3_bandwidth), bool(p.psi0_from_error), float(p.z3_deadband),
-        float(p.initial_rotation_tolerance), bool(p.holds), float(p.goal_tolerance[0]),
-        float(p.goal_tolerance[1]), float(p.reengage_tolerance[0]),
-        float(p.reengage_tolerance[1]))
 
 
 # -- state -------------------------------------------------------------------------------------
@@ -189,10 +87,8 @@ def law_advance(s: LawState, T: float) -> LawState:
     """Integrate (29) and (49) exactly over ``T`` seconds of held command."""
     if T <= 0.0:
         return s
-    phase = s.rate * T
-    c = math.cos(phase)
-    sn = math.sin(phase)
-    return LawState(c * s.xi1 - sn * s.xi2, sn * s.xi1 + c * s.xi2, s.tau + s.dtau * T,
+    xi1, xi2 = rotate(s.xi1, s.xi2, s.rate * T)  # (29)
+    return LawState(xi1, xi2, s.tau + s.dtau * T,
                     s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10, s.g20, s.lgx, s.lgy,
                     s.lgth, s.mode, s.fresh, s.outside)
 
@@ -210,11 +106,7 @@ def _fit(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawStat
     ``xi0`` and ``psi_i(0)`` from the error (see the module docstring)."""
     xi1, xi2, g10, g20 = s.xi1, s.xi2, s.g10, s.g20
     if c.from_error:
-        x1 = wrap(theta - s.lgth)
-        cs, sn = math.cos(theta), math.sin(theta)
-        ex, ey = X - s.lgx, Y - s.lgy
-        x2 = cs * ex + sn * ey
-        x3 = -x1 * x2 + 2.0 * (sn * ex - cs * ey)
+        x1, x2, x3, _ = to_x(X, Y, theta, wrap(theta - s.lgth), s.lgx, s.lgy)
         # The heading swing of a sweep when x3 needs one, else just what x1 needs; psi2 so
         # that half a cycle sweeps x3 (psi1 psi2 pi = |x3|), within reach, or x2 needs.
         psi1 = max(abs(x1), c.p01) if abs(x3) > c.deadband else abs(x1)
@@ -358,22 +250,11 @@ def _law(c: LawConsts, s: LawState, X: float, Y: float, theta: float,
     else:
         th_err = wrap(theta - s.lgth)
 
-    cs = math.cos(theta)
-    sn = math.sin(theta)
-    ex = X - s.lgx
-    ey = Y - s.lgy
-    x1 = th_err
-    x2 = cs * ex + sn * ey
-    w = sn * ex - cs * ey
-    x3 = -x1 * x2 + 2.0 * w  # (21)-(22)
+    x1, x2, x3, w = to_x(X, Y, theta, th_err, s.lgx, s.lgy)  # (21)-(22)
 
     tau = s.tau
-    g1 = s.g10 * math.exp(-c.a1 * tau)
-    g2 = s.g20 * math.exp(-c.a2 * tau)
-    psi1 = g1 + c.e1  # (44)
-    psi2 = g2 + c.e2
-    dpsi1 = -c.a1 * g1  # d psi / d tau_s
-    dpsi2 = -c.a2 * g2
+    psi1, dpsi1 = schedule(tau, s.g10, c.a1, c.e1)  # (44), d psi / d tau_s
+    psi2, dpsi2 = schedule(tau, s.g20, c.a2, c.e2)
 
     xi1 = s.xi1
     xi2 = s.xi2
@@ -409,8 +290,7 @@ def _law(c: LawConsts, s: LawState, X: float, Y: float, theta: float,
         # (32): u = -k1 z* + x_d*', with x_d*' = Psi' xi + u_omega Psi J xi.
         u1 = -k1 * z1 + dpsi1 * xi1 - u_omega * psi1 * xi2
         u2 = -k1 * z2 + dpsi2 * xi2 + u_omega * psi2 * xi1
-        v_nom = u2 + u1 * w  # inverse of (23)
-        w_nom = u1
+        v_nom, w_nom = to_robot(u1, u2, w)  # inverse of (23)
         kappa, sat = kappa_of(c, v_nom, w_nom)
         v_x = kappa * v_nom  # (47)
         omega = kappa * w_nom

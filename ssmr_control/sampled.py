@@ -27,12 +27,11 @@ meets the scaling (47)-(50) with the chosen ``scaling``: ``kappa s <= 1`` for 'p
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 from ssmr_common.jit import jitable
 
-if TYPE_CHECKING:
-    from .law import LawConsts
+from .law_types import LawConsts
+from .oscillator import rotate, schedule
 
 _PHI_MAX = 0.5 * math.pi  # largest oscillator step per sample (rad)
 _TURN_MAX = 0.75 * math.pi  # largest heading change per sample (rad): v_x stays defined
@@ -44,10 +43,9 @@ def _z3_next(phi: float, h: float, xi1: float, xi2: float, psi1n: float, psi2n: 
              z2: float) -> tuple[bool, float, float, float]:
     """``(ok, z3 after the step, v_x, omega)`` of the plan with oscillator step ``phi``
     (not ok: the heading would turn more than ``_TURN_MAX`` in one period)."""
-    c = math.cos(phi)
-    s = math.sin(phi)
-    xd1 = psi1n * (c * xi1 - s * xi2)
-    xd2 = psi2n * (s * xi1 + c * xi2)
+    r1, r2 = rotate(xi1, xi2, phi)  # (29)
+    xd1 = psi1n * r1
+    xd2 = psi2n * r2
     x1n = xd1 + decay * z1
     x2n = xd2 + decay * z2
     turn = x1n - x1  # omega h
@@ -75,8 +73,8 @@ def _solve(h: float, c: LawConsts, tau: float, g10: float, g20: float, db: float
 
     ``g10, g20``: ``psi_i(0) - eps_i`` of the current start (44); ``db``: the z3 dead band.
     """
-    psi1n = g10 * math.exp(-c.a1 * (tau + h)) + c.e1
-    psi2n = g20 * math.exp(-c.a2 * (tau + h)) + c.e2
+    psi1n = schedule(tau + h, g10, c.a1, c.e1)[0]  # (44)
+    psi2n = schedule(tau + h, g20, c.a2, c.e2)[0]
     decay = math.exp(-c.k1 * h)
     g = c.k2 + c.rho * c.rho / (c.rho * abs(z3) + c.e3)
     if c.z3_bandwidth > 0.0:

@@ -16,7 +16,8 @@ rotation, z3 dead band, goal hold) are described in :mod:`ssmr_control.law`.
 
 from __future__ import annotations
 
-from .law import (
+from .law import law_advance, law_compute, law_reset
+from .law_types import (
     ALIGNING,
     APPROACHING,
     HOLDING,
@@ -25,10 +26,7 @@ from .law import (
     TRACKING,
     Command,
     LawState,
-    law_advance,
-    law_compute,
     law_consts,
-    law_reset,
 )
 from .params import ControllerParams
 

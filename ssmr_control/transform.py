@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import math
 
+from ssmr_common.jit import jitable
 
+
+@jitable
 def to_x(X: float, Y: float, theta: float, theta_err: float,
          goal_x: float, goal_y: float) -> tuple[float, float, float, float]:
     """(21)-(22): ``(x1, x2, x3, w)`` of the pose; ``theta_err`` is theta~ (unwrapped)."""
@@ -22,6 +25,7 @@ def to_x(X: float, Y: float, theta: float, theta_err: float,
     return theta_err, x2, -theta_err * x2 + 2.0 * w, w
 
 
+@jitable
 def from_x(x1: float, x2: float, x3: float, theta: float) -> tuple[float, float, float]:
     """Inverse of (21)-(22): the error ``(X~, Y~, theta~)`` given ``x`` and the heading."""
     w = 0.5 * (x3 + x1 * x2)
@@ -30,6 +34,7 @@ def from_x(x1: float, x2: float, x3: float, theta: float) -> tuple[float, float,
     return c * x2 + s * w, s * x2 - c * w, x1
 
 
+@jitable
 def to_robot(u1: float, u2: float, w: float) -> tuple[float, float]:
     """Robot inputs of (23): ``omega = u1``, ``v_x = u2 + u1 w``; returns ``(v_x, omega)``."""
     return u2 + u1 * w, u1

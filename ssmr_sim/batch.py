@@ -47,12 +47,13 @@ from .driver import (
     driver_odometry,
     driver_start,
     hist_capacity,
+    make_plant,
     odometry_status,
     plant_step,
     queue_capacity,
 )
 from .params import SimParams
-from .plant import PlantConsts, PlantVec, make_plant
+from .plant import PlantConsts, PlantVec
 
 #: The columns of :func:`run_driver`'s rows: time, ground truth, the odometry message, the
 #: command applied over the last step and the plant's step twist.

@@ -51,9 +51,16 @@ from typing import Any, NamedTuple
 
 from ssmr_common.jit import jitable
 
-from .dynamic import dynamic_step
+from .dynamic import DynamicPlant, dynamic_step
 from .params import SimParams
-from .plant import MODEL_DYNAMIC, PlantConsts, PlantState, PlantVec, kinematic_step
+from .plant import (
+    MODEL_DYNAMIC,
+    KinematicPlant,
+    PlantConsts,
+    PlantState,
+    PlantVec,
+    kinematic_step,
+)
 
 _EPS = 1e-9  # s: times closer than this are equal (grid arithmetic)
 QUEUE_STRIDE = 3  # a pending command in ``queue``: arrival time, v_x, omega
@@ -154,6 +161,22 @@ def queue_capacity(dc: DriverConsts, commands_per_period: float = 1.0) -> int:
 
 
 # -- the plant -------------------------------------------------------------------------------
+def make_plant(params: SimParams) -> KinematicPlant | DynamicPlant:
+    """The plant described by a :class:`ssmr_sim.params.SimParams`, at its initial pose.
+
+    ``model: kinematic`` (default): :class:`KinematicPlant`, the inputs are the body
+    velocities (19), (12). ``model: dynamic``: :class:`ssmr_sim.dynamic.DynamicPlant`, the
+    full model (5)-(7) behind a PI wheel velocity loop (``friction`` is then always Coulomb).
+    """
+    if getattr(params, "model", "kinematic") == "dynamic":
+        plant = DynamicPlant(params.robot, params.drive)
+    else:
+        plant = KinematicPlant(params.robot, params.friction, params.tanh_slope,
+                               params.coulomb_step)
+    plant.reset(*params.initial_pose)
+    return plant
+
+
 @jitable
 def plant_step(pc: PlantConsts, ps: PlantVec, v_x: float, omega: float, dt: float) -> PlantVec:
     """One step of either plant (``pc.model``) with ``(v_x, omega)`` held over ``dt``."""

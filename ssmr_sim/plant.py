@@ -263,20 +263,3 @@ class KinematicPlant:
         st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega = ps[:6]
         self.step_twist = (ps.twist_v, ps.twist_w)
 
-
-def make_plant(params):
-    """The plant described by a :class:`ssmr_sim.params.SimParams`, at its initial pose.
-
-    ``model: kinematic`` (default): :class:`KinematicPlant`, the inputs are the body
-    velocities (19), (12). ``model: dynamic``: :class:`ssmr_sim.dynamic.DynamicPlant`, the
-    full model (5)-(7) behind a PI wheel velocity loop (``friction`` is then always Coulomb).
-    """
-    if getattr(params, "model", "kinematic") == "dynamic":
-        from .dynamic import DynamicPlant
-
-        plant = DynamicPlant(params.robot, params.drive)
-    else:
-        plant = KinematicPlant(params.robot, params.friction, params.tanh_slope,
-                               params.coulomb_step)
-    plant.reset(*params.initial_pose)
-    return plant

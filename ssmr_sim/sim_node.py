@@ -38,9 +38,8 @@ from ssmr_ros.params import Listened, ParameterGuard
 from ssmr_ros.shutdown import POLL, StopRequest, init_ros
 from ssmr_ros.viz import RobotMarkers, TfPublisher
 
-from .driver import RobotDriver
+from .driver import RobotDriver, make_plant
 from .params import SIM_SPEC, SimParams
-from .plant import make_plant
 
 _WARN_PERIOD = 2.0
 #: Odometry rates above this are not kept in real time by these Python nodes on 2 shared

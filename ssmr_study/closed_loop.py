@@ -21,16 +21,8 @@ from typing import Any
 import numpy as np
 
 from ssmr_common import jit
-from ssmr_control.law import (
-    IDLE,
-    Command,
-    LawConsts,
-    LawState,
-    law_advance,
-    law_compute,
-    law_consts,
-    law_reset,
-)
+from ssmr_control.law import law_advance, law_compute, law_reset
+from ssmr_control.law_types import IDLE, Command, LawConsts, LawState, law_consts
 from ssmr_control.params import ControllerParams
 from ssmr_control.stabilizer import Stabilizer
 from ssmr_sim.batch import driver_setup, record_plant
@@ -166,7 +158,7 @@ def run_law(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | N
 def run_objects(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | None = None,
                 pushes: tuple[Push, ...] = (), controller: Any = None) -> np.ndarray:
     """The same through the objects (:func:`run`): any controller, no compilation."""
-    from ssmr_sim.plant import make_plant
+    from ssmr_sim.driver import make_plant
 
     drv = RobotDriver(make_plant(sim), sim, odom_rate=odom_rate)
     stab = controller if controller is not None else Stabilizer(ctrl)

@@ -24,10 +24,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ssmr_sim.driver import RobotDriver  # noqa: E402
+from ssmr_sim.driver import RobotDriver, make_plant  # noqa: E402
 from ssmr_sim.dynamic import DynamicPlant  # noqa: E402
 from ssmr_sim.params import SimParams  # noqa: E402
-from ssmr_sim.plant import KinematicPlant, make_plant  # noqa: E402
+from ssmr_sim.plant import KinematicPlant  # noqa: E402
 
 DATA = ROOT / "test" / "data" / "sim_reference.npz"
 EVERY = 50  # rows kept in the fixture besides the hash (for a readable failure)

@@ -16,16 +16,8 @@ import numpy as np
 import pytest
 
 from ssmr_common import jit
-from ssmr_control.law import (
-    ALIGNING,
-    APPROACHING,
-    HOLDING,
-    IDLE,
-    TRACKING,
-    law_compute,
-    law_consts,
-    law_reset,
-)
+from ssmr_control.law import law_compute, law_reset
+from ssmr_control.law_types import ALIGNING, APPROACHING, HOLDING, IDLE, TRACKING, law_consts
 from ssmr_control.stabilizer import Stabilizer
 from ssmr_study import closed_loop
 from ssmr_study.experiment import load_params
@@ -101,8 +93,7 @@ def test_the_fitted_oscillator_starts_on_the_pose():
 
 def _modes(ctrl, sim, duration, pushes=()):
     stab = Stabilizer(ctrl)
-    from ssmr_sim.driver import RobotDriver
-    from ssmr_sim.plant import make_plant
+    from ssmr_sim.driver import RobotDriver, make_plant
 
     drv = RobotDriver(make_plant(sim), sim)
     modes = []

@@ -6,10 +6,10 @@ import statistics
 import pytest
 
 from ssmr_common.params import ParameterError
-from ssmr_sim.driver import RobotDriver, limit
+from ssmr_sim.driver import RobotDriver, limit, make_plant
 from ssmr_sim.dynamic import DynamicPlant
 from ssmr_sim.params import SimParams
-from ssmr_sim.plant import KinematicPlant, make_plant
+from ssmr_sim.plant import KinematicPlant
 from ssmr_study.experiment import load_params, simulate
 
 from conftest import ROOT

@@ -5,10 +5,11 @@ import random
 
 import pytest
 
+from ssmr_sim.driver import make_plant
 from ssmr_sim.dynamic import DriveParams, DynamicPlant
 from ssmr_sim.model import RobotParams
 from ssmr_sim.params import SimParams
-from ssmr_sim.plant import KinematicPlant, PlantState, make_plant
+from ssmr_sim.plant import KinematicPlant, PlantState
 
 R = RobotParams()
 D = DriveParams()

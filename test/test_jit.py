@@ -49,7 +49,7 @@ def test_the_nodes_and_the_cores_never_import_numba():
         import ssmr_sim.driver, ssmr_sim.dynamic, ssmr_sim.plant, ssmr_sim.friction
         from ssmr_sim.driver import RobotDriver
         from ssmr_sim.params import SimParams
-        from ssmr_sim.plant import make_plant
+        from ssmr_sim.driver import make_plant
         d = RobotDriver(make_plant(SimParams()), SimParams(cmd_delay=0.01))
         d.command(0.0, 0.3, 1.0)
         d.advance(0.1)

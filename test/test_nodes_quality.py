@@ -13,7 +13,7 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
 from ssmr_control.controller_node import STATE_FIELDS
-from ssmr_control.law import HOLDING
+from ssmr_control.law_types import HOLDING
 
 from conftest import ROOT
 from rosproc import Capture, start, stop

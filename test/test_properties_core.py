@@ -19,9 +19,8 @@ from hypothesis import strategies as st
 
 from ssmr_control.params import CONTROLLER_SPEC, ControllerParams
 from ssmr_control.stabilizer import Stabilizer
-from ssmr_sim.driver import RobotDriver
+from ssmr_sim.driver import RobotDriver, make_plant
 from ssmr_sim.params import SIM_SPEC, SimParams
-from ssmr_sim.plant import make_plant
 
 from props import coordinate, examples, typed_params
 
