@@ -22,6 +22,7 @@ from collections import Counter
 from datetime import datetime
 from pathlib import Path
 
+from ssmr_ros import qos as ros_qos
 from ssmr_ros.shutdown import StopRequest
 
 from .mcapfile import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter, qos_dict
@@ -31,11 +32,8 @@ DEFAULT_TOPICS = ("odom", "cmd_vel", "goal_pose", "controller_state", "markers",
                   "/clock", "/diagnostics")
 POLL_PERIOD = 0.1  # s between graph polls for topics not yet subscribed
 DRAIN_IDLE, DRAIN_LIMIT = 0.1, 2.0  # s: after a stop, take queued messages until this quiet
-#: History of each subscription: how far the recorder may fall behind (samples a topic)
-#: before its readers drop the oldest. A busy machine starves it for a second or more while
-#: the nodes run on (lock-step at 2 kHz: 1 000 samples in 0.5 s); memory is taken only when
-#: it is behind. As deep as the lock-step writers' own history (``ssmr_ros.qos.DEEP``).
-DEFAULT_QOS_DEPTH = 10000
+#: History of each subscription (samples a topic): :func:`ssmr_ros.qos.recorder_sub`.
+DEFAULT_QOS_DEPTH = ros_qos.DEEP
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -101,16 +99,7 @@ class Recorder:
         return time.time_ns()  # the ROS clock without sim time is the system clock
 
     def _request_qos(self, offers: list):
-        """rosbag2's rule: reliable / transient_local only if every publisher offers it."""
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
-        latched = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=self.qos_depth,
-            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
-                        else DurabilityPolicy.VOLATILE))
+        return ros_qos.recorder_sub(offers, self.qos_depth)
 
     def _warn_once(self, key: str, text: str) -> None:
         if key not in self._warned:

@@ -134,12 +134,13 @@ class ControllerNode(Node):
         self.state_pub = self.create_publisher(Float64MultiArray, "controller_state",
                                                ros_qos.state_pub())
         self._state_listened = Listened(self.state_pub)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics",
+                                              ros_qos.diagnostics_pub())
         self.marker_pub = self.create_publisher(MarkerArray, "markers", ros_qos.marker_pub())
         self._odom_stamp = None  # of the last odometry: the markers' stamp (sim time)
         # Only the newest odometry matters to a controller: no backlog of stale poses.
         self.create_subscription(Odometry, "odom", self._on_odom, ros_qos.odom_sub())
-        self.create_subscription(PoseStamped, "goal_pose", self._on_goal, 10)
+        self.create_subscription(PoseStamped, "goal_pose", self._on_goal, ros_qos.goal_sub())
         self.create_service(SetBool, "~/enable", self._on_enable)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(max(0.005, min(0.1, v["odom_timeout"] / 5)), self._watchdog,

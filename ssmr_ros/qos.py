@@ -98,6 +98,39 @@ def clock_pub(lockstep: bool) -> QoSProfile:
     return _reliable(DEEP if lockstep else 10)
 
 
+def diagnostics_pub() -> QoSProfile:
+    """``/diagnostics``: 1 Hz status for aggregators and ``ros2 topic echo``, a few kept."""
+    return _reliable(10)
+
+
+def goal_sub() -> QoSProfile:
+    """Controller's ``goal_pose``: goals are rare and each counts, a few queued (as Nav2's
+    and RViz's goal tools publish them: reliable, volatile)."""
+    return _reliable(10)
+
+
+def push_sub() -> QoSProfile:
+    """Simulator's ``~/push``: a test's or a user's shove, rare, each one applied."""
+    return _reliable(10)
+
+
+def recorder_sub(offers: list, depth: int = DEEP) -> QoSProfile:
+    """The recorder's reader of one topic, from its writers' offers (rosbag2's rule: reliable
+    or transient local only if every writer offers it).
+
+    ``depth``: how far the recorder may fall behind (samples) before the oldest are dropped.
+    A busy machine starves it for a second or more while the nodes run on (lock-step at
+    2 kHz: 1 000 samples in 0.5 s); memory is taken only while it is behind. As deep as the
+    lock-step writers' own history (:data:`DEEP`).
+    """
+    reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    latched = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
 def wait_acked(publishers: list, seconds: float) -> list:
     """Wait until every reader has acknowledged every sample of each publisher, ``seconds``
     in all (a dead reader costs the wait once, not once per topic); those still unacked.

@@ -99,7 +99,7 @@ class SimNode(Node):
         self._subscribe_cmd()
         self.create_service(Trigger, "~/reset", self._on_reset)
         # A shove: the robot moved by (x, y) m in its body frame, now (tests, demos).
-        self.create_subscription(Vector3, "~/push", self._on_push, 10)
+        self.create_subscription(Vector3, "~/push", self._on_push, ros_qos.push_sub())
         self._tf = (TfPublisher(self, v["odom_frame"], v["base_frame"]) if v["publish_tf"]
                     else None)
         self._markers: RobotMarkers | None = None
