@@ -1,7 +1,12 @@
-"""Generate the README's parameter tables (from the specs) and the rates table (from JSON).
+"""Generate the docs' parameter tables (from the specs) and the rates table (from JSON).
 
-    .venv/bin/python docs/gen_tables.py          # rewrite the marked blocks of README.md
-    .venv/bin/python docs/gen_tables.py --check  # exit 1 if README.md is out of date
+The tables live in marked blocks (``<!-- KEY -->`` ... ``<!-- /KEY -->``) of the Markdown
+documents (README.md, docs/*.md, bench/README.md): the parameter tables in
+docs/interfaces.md, the rates table in docs/control_law.md. Each block must appear in
+exactly one document; moving a block to another document needs no change here.
+
+    .venv/bin/python docs/gen_tables.py          # rewrite the marked blocks
+    .venv/bin/python docs/gen_tables.py --check  # exit 1 if a document is out of date
 """
 
 from __future__ import annotations
@@ -19,7 +24,10 @@ from ssmr_control.params import CONTROLLER_SPEC  # noqa: E402
 from ssmr_sim.params import SIM_SPEC  # noqa: E402
 from ssmr_study.metrics import fmt  # noqa: E402
 
-README = ROOT / "README.md"
+
+def documents() -> list[Path]:
+    """The Markdown documents of the repository that may hold generated blocks."""
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "bench" / "README.md"]
 
 
 def _default(p) -> str:
@@ -60,29 +68,43 @@ def rates_table(path: Path) -> str:
     return "\n".join(out)
 
 
-def render(text: str) -> str:
-    blocks = {
+def blocks() -> dict[str, str]:
+    return {
         "params:ssmr_controller": params_table(CONTROLLER_SPEC),
         "params:ssmr_sim": params_table(SIM_SPEC),
         "rates-table": rates_table(ROOT / "bench" / "results" / "rates.json"),
     }
-    for key, body in blocks.items():
-        pat = re.compile(rf"(<!-- {re.escape(key)} -->\n).*?(<!-- /{re.escape(key)} -->)", re.S)
-        if not pat.search(text):
-            raise SystemExit(f"README.md has no <!-- {key} --> block")
-        text = pat.sub(lambda m, b=body: m.group(1) + b + "\n" + m.group(2), text)
-    return text
+
+
+def _pattern(key: str) -> re.Pattern:
+    return re.compile(rf"(<!-- {re.escape(key)} -->\n).*?(<!-- /{re.escape(key)} -->)", re.S)
+
+
+def render_all(texts: dict[Path, str]) -> dict[Path, str]:
+    """The documents with every generated block rewritten; each key in exactly one document."""
+    out = dict(texts)
+    for key, body in blocks().items():
+        pat = _pattern(key)
+        holders = [path for path, text in out.items() if pat.search(text)]
+        if len(holders) != 1:
+            where = ", ".join(str(h.relative_to(ROOT)) for h in holders) or "no document"
+            raise SystemExit(f"<!-- {key} --> must be in exactly one document, found in {where}")
+        path = holders[0]
+        out[path] = pat.sub(lambda m, b=body: m.group(1) + b + "\n" + m.group(2), out[path])
+    return out
 
 
 def main() -> int:
-    text = README.read_text()
-    new = render(text)
+    texts = {path: path.read_text() for path in documents() if path.exists()}
+    new = render_all(texts)
+    stale = [path for path in texts if new[path] != texts[path]]
     if "--check" in sys.argv:
-        if new != text:
-            print("README.md is out of date: run python docs/gen_tables.py", file=sys.stderr)
-            return 1
-        return 0
-    README.write_text(new)
+        for path in stale:
+            print(f"{path.relative_to(ROOT)} is out of date: run python docs/gen_tables.py",
+                  file=sys.stderr)
+        return 1 if stale else 0
+    for path in stale:
+        path.write_text(new[path])
     return 0
 
 

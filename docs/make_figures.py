@@ -1,4 +1,4 @@
-"""Regenerate the README's figures and the Section IV metrics table (offline, no DDS).
+"""Regenerate the figures in docs/img and the Section IV table of docs/control_law.md (offline, no DDS).
 
     .venv/bin/python docs/make_figures.py
 """
