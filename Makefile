@@ -32,7 +32,7 @@ experiment: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile test
 
-# Only the tests with the real ROS 2 CLI (SSMR_ROS2CLI=PREFIX, or ros2 on PATH; README)
+# Only the tests with the real ROS 2 CLI (SSMR_ROS2CLI=PREFIX, or ros2 on PATH; docs/development.md)
 test-cli: $(STAMP)
 	$(BIN)/python -m pytest -q -rs test/test_ros2cli.py
 

@@ -18,8 +18,8 @@
     v_max: 0.3                   # m/s: a safe speed for a 15 cm robot indoors
     omega_max: 3.0               # rad/s: a wheel rim speed of c omega = 0.2 m/s
     discretization: sampled      # the sampled-data law, for 50-100 Hz odometry
-    z3_bandwidth: 55.0
-                                 # drive the oscillator (see README, "At real-robot rates")
+    z3_bandwidth: 55.0           # 1/s: a cap on the z3 loop gain, so that odometry noise and delay do not
+                                 # drive the oscillator (docs/control_law.md, "Under a real driver's conditions")
     psi0_from_error: true
     z3_deadband: 0.0071
     initial_rotation_tolerance: 0.12

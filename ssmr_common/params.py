@@ -52,7 +52,7 @@ class Param:
         return "float_list"
 
     def range_text(self) -> str:
-        """Human-readable allowed range, used in error messages and the README tables."""
+        """Human-readable allowed range, used in error messages and the docs' parameter tables."""
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind == "str":

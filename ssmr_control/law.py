@@ -15,24 +15,26 @@ Per sample::
     ...hold cmd.v_x, cmd.omega for T...
     s = law_advance(s, T)                              # exact update of xi and tau_s
 
-``law_compute`` evaluates, with the derivatives taken in scaled time (the pitfall of the
-notes: they are d/d tau_s, not d/dt): the transformation (21)-(22) and ``z`` of (30);
-``u_omega`` of (33), then ``u`` of (32) (``x_d*'`` needs ``u_omega``); ``(v_x, omega)`` from
-``u`` (inverse of (23)); the scaling (47)-(50) in its corrected reading ``kappa = min(1,
-1/s)`` with ``s = |v_x omega| / Gamma`` (48) (or ``1/sqrt(s)``), also bounded by ``v_max``
-and ``omega_max``; the command is ``kappa * eta``. With ``discretization: sampled`` the
-command comes from :mod:`ssmr_control.sampled` instead. ``law_advance`` integrates (29) and
-(49) exactly under the zero-order hold: ``tau_s += kappa T`` and ``xi`` rotates by
-``kappa u_omega T`` (51).
+``law_compute`` evaluates, with the derivatives ``Psi'`` and ``x_d*'`` taken in scaled time
+(d/d tau_s, not d/dt: taking d/dt multiplies by kappa twice and breaks the z3 cancellation;
+docs/control_law.md#where-the-printed-paper-is-wrong-and-how-we-know): the transformation
+(21)-(22) and ``z`` of (30); ``u_omega`` of (33), then ``u`` of (32) (``x_d*'`` needs
+``u_omega``); ``(v_x, omega)`` from ``u`` (inverse of (23)); the scaling (47)-(50) in its
+corrected reading ``kappa = min(1, 1/s)`` with ``s = |v_x omega| / Gamma`` (48) (or
+``1/sqrt(s)``), also bounded by ``v_max`` and ``omega_max``; the command is ``kappa * eta``.
+With ``discretization: sampled`` the command comes from :mod:`ssmr_control.sampled` instead.
+``law_advance`` integrates (29) and (49) exactly under the zero-order hold:
+``tau_s += kappa T`` and ``xi`` rotates by ``kappa u_omega T`` (51).
 
 The extensions, each off by default (the paper's law then runs unchanged, bit for bit):
 
 * ``psi0_from_error``: at each (re)start ``xi0`` and ``psi_i(0)`` are fitted to the error:
   ``Psi(0) xi(0) = x*(0)`` (``z*(0) = 0``: the robot does not first drive ``psi20`` just to
   meet the oscillator), with room for the sweep that ``x3`` needs, ``psi1 psi2 pi >= |x3|``
-  (the area rule of the notes: half a cycle sweeps ``psi1 psi2 pi``). ``psi0`` is then
-  ``[swing, reach]``: the heading swing (rad) of a sweep and the largest ``psi2`` (m) a sweep
-  may take.
+  (the area rule: by (23), while the pose follows the oscillator ``x3`` changes by twice the
+  area the ellipse ``Psi xi`` sweeps, so half a cycle moves it by ``psi1 psi2 pi``;
+  docs/control_law.md#the-area-rule). ``psi0`` is then ``[swing, reach]``: the heading
+  swing (rad) of a sweep and the largest ``psi2`` (m) a sweep may take.
 * ``initial_rotation_tolerance``: when the goal's bearing is farther off than this (and the
   goal farther than the align radius), the law first runs toward a goal at the current
   position facing the goal (or facing away from it, whichever turns less): a pure rotation

@@ -3,7 +3,7 @@
 ``ros2 run ssmr_stabilizer ssmr_sim --help`` prints the usage and the parameters (from the
 spec) and exits 0; an argument that is neither ``--help`` nor inside ``--ros-args`` is
 refused, and a ``--params-file`` that does not exist gives one line and exit code 2, as a
-parameter out of range does. No ROS import here (``ros_shutdown.init_ros`` calls this).
+parameter out of range does. No ROS import here (``ssmr_ros.shutdown.init_ros`` calls this).
 """
 
 from __future__ import annotations

@@ -1,50 +1,13 @@
 """The dynamic SSMR plant: the full model (5)-(7) with a wheel-level velocity loop, no ROS.
 
-State ``eta = (v_x, v_y, omega)`` (1) and the pose ``(X, Y, theta)``; inputs are the side
-torques ``tau_L, tau_R`` (each the sum over the two wheels of a side), produced by a PI
-velocity loop per side that tracks the commanded body velocities the way a motor driver
-does. The equations are (7)::
-
-    m v_x' - m v_y omega = (tau_L + tau_R) / r
-    m v_y' + m v_x omega + F_r = 0
-    I omega'       + M_r = c (tau_R - tau_L) / r
-
-with the lateral Coulomb forces (4) of the two axles, written on the lateral velocities of
-the contact points ``u_rear = v_y - a omega`` (wheels 1, 4 at ``x = -a``) and
-``u_front = v_y + b omega`` (wheels 2, 3 at ``x = +b``)::
-
-    lambda_rear  in F_rear  Sgn(u_rear),   F_rear  = mu1 N1 + mu4 N4
-    lambda_front in F_front Sgn(u_front),  F_front = mu2 N2 + mu3 N3
-    F_r = lambda_rear + lambda_front                       (6), (8)
-    M_r = -a lambda_rear + b lambda_front = sum_i x_i F_ri  (6), with F_li read as F_ri
-
-Sign convention of ``M_r``: the friction force on the body at wheel i is ``-F_ri`` along
-``y_l``, its moment about the COM is ``x_i (-F_ri)``; (7) moves ``M_r`` to the left-hand
-side, so ``M_r = + sum x_i F_ri``. In matrix form the friction enters as ``W^T lambda``
-with ``W = [[1, -a], [1, b]]`` mapping ``(v_y, omega)`` to ``(u_rear, u_front)``, so the
-friction power is ``lambda . u >= 0`` (it only dissipates). This is the reading of the
-notes (CONTROL.md) and it reproduces (8) and (12).
-
-What is modelled, explicitly:
-
-* No longitudinal slip: a wheel's rim speed equals the longitudinal speed of its contact
-  point, so the left/right wheel speeds are ``(v_x -+ c omega) / r`` and the torque acts on
-  the body as the force ``tau / r`` (B of (6)). Wheel and motor inertia are lumped into
-  ``m`` and ``I``; there is no motor electrical dynamics and no back-EMF speed limit.
-* (7) has no longitudinal friction term: no rolling resistance, straight motion at
-  constant speed costs no torque. Turning does: ``M_r`` resists rotation, so spinning in
-  place needs ``c |tau_R - tau_L| / r >= a F_rear + b F_front``.
-* The normal forces are ``N_i = m g / 4`` (homogeneous mass, no load transfer).
-
-Integration: per step ``h``, the Coriolis terms of (7) rotate ``(v_x, v_y)`` by
-``-omega h`` (exact, energy neutral); then the torques and the friction act in one implicit
-(Moreau) step ``M (nu+ - nu) = h B tau - h W^T lambda+`` with ``lambda+`` consistent with
-the *new* contact velocities ``u+ = W nu+``. With the Delassus matrix
-``G = W M^-1 W^T`` (2 x 2, positive definite) this is ``u+ = q - h G lambda+``, a monotone
-inclusion with a unique solution, found exactly by enumerating the 3 x 3 cases of the two
-axles (stick: ``u_j = 0, |lambda_j| <= F_j``; slide +-: ``lambda_j = +-F_j``). Sticking is
-exact (``u_j = 0`` to rounding), the step is stable at any ``h`` and never adds energy
-(``E+ - E <= h (P_in - lambda . u+)``). It is first order in ``h``.
+State ``eta = (v_x, v_y, omega)`` (1) and the pose ``(X, Y, theta)``; the inputs are the side
+torques ``tau_L, tau_R`` of (7), produced by a PI velocity loop per side (:func:`wheel_pi`)
+that tracks the commanded body velocities the way a motor driver does. The lateral Coulomb
+forces (4) of the two axles give ``F_r`` and ``M_r`` of (6), (8) (with the printed ``F_li``
+read as ``F_ri``); each step rotates ``(v_x, v_y)`` by the Coriolis terms exactly, then solves
+torques and friction in one implicit (Moreau) step, exactly (stick or slide per axle).
+The derivation, the sign of ``M_r``, what is and is not modelled, and the integration:
+docs/robot_model.md#the-dynamic-model-equations-and-integration.
 
 The step is :func:`dynamic_step` (PI loop, :func:`wheel_pi`, then :func:`torque_step`, whose
 contact solve is :func:`contact`): functions over floats and :class:`~ssmr_sim.plant.PlantVec`

@@ -153,7 +153,7 @@ def find_cli() -> Cli:
                 missing.append(dist)
         if missing:
             pytest.skip(f"the ROS install's {python} lacks {', '.join(missing)}: pip install"
-                        " them (README, 'CLI tests on your own ROS install')")
+                        " them (docs/development.md, 'On your own ROS 2 Jazzy install')")
         return Cli(":", f"system ros2 at {ros2}", python)
     pytest.skip(f"no ROS 2 CLI: set {ENV_VAR}=PREFIX after `bash "
                 "shared/tools/ros2cli/build.sh PREFIX` (.ci/run does both), or source a ROS 2"

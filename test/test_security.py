@@ -3,8 +3,8 @@
 With ``ROS_SECURITY_ENABLE=true`` and ``ROS_SECURITY_STRATEGY=Enforce``, rcl refuses to
 start a participant whose enclave has no keys in ``ROS_SECURITY_KEYSTORE``: the nodes then
 end with exit code 2 and one line naming the enclave directory, no traceback. An encrypted,
-access-controlled run needs a keystore made by ``ros2 security`` (README, "Goals: how far,
-and who may send them"); it is not faked here.
+access-controlled run needs a keystore made by ``ros2 security`` (docs/running.md, "Goals:
+how far, and who may send them"); it is not faked here.
 """
 
 import subprocess
