@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo experiment test test-cli lint bench clean
+.PHONY: venv demo experiment test test-core test-cli lint bench clean
 
 venv: $(STAMP)
 
@@ -31,6 +31,11 @@ experiment: $(STAMP)
 # Two workers (pytest-xdist), one test file at a time each: a file's fixtures stay together.
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile test
+
+# The pure-code tests only (no DDS, no Dask, no ros2 CLI, none of the slow ones): under a
+# minute, for the edit-test loop. Markers: setup.cfg and test/conftest.py.
+test-core: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not ros and not dask and not cli and not slow" test
 
 # Only the tests with the real ROS 2 CLI (SSMR_ROS2CLI=PREFIX, or ros2 on PATH; docs/development.md)
 test-cli: $(STAMP)

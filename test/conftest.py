@@ -1,4 +1,11 @@
-"""Test set-up: the repository root on sys.path; DDS on loopback; a ROS domain per test."""
+"""Test set-up: the repository root on sys.path; DDS on loopback; a ROS domain per test.
+
+Markers (setup.cfg): ``ros`` (starts DDS participants: nodes, in this process or as
+processes), ``dask`` (starts a Dask cluster), ``cli`` (the real ``ros2`` command), ``slow``
+(takes more than a few seconds alone). ``make test-core`` runs the rest, the pure-code
+tests. A test that uses the ``ros_env`` fixture is marked ``ros`` here, whatever its file
+says; every other one says so itself (``pytestmark`` or a decorator).
+"""
 
 import os
 import sys
@@ -60,3 +67,9 @@ def ros_env(monkeypatch):
     env["PYTHONUNBUFFERED"] = "1"
     yield env
     release_domain(domain)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if "ros_env" in item.fixturenames:
+            item.add_marker(pytest.mark.ros)

@@ -134,6 +134,7 @@ def assert_metrics_close(got, want):
             assert got[k] == pytest.approx(v, rel=1e-6, abs=1e-6), k
 
 
+@pytest.mark.slow
 def test_report_matches_compute_metrics(tmp_path, sim, capsys):
     bag = write_ours(tmp_path / "run", _msgs(sim))
     code, out, err = run_cli(capsys, "report", bag, "--params", PARAMS, "--json")
@@ -210,6 +211,7 @@ def test_info(tmp_path, sim, capsys):
     assert code == 0 and "/controller_state" in out and "500.0" in out
 
 
+@pytest.mark.slow
 def test_plot_one_and_several(tmp_path, sim, capsys):
     a = write_ours(tmp_path / "a", _msgs(sim))
     b = write_ours(tmp_path / "b", _msgs(sim, stamped=True, goal=(0, 0, 0)))

@@ -34,6 +34,7 @@ def test_run_driver_is_compiled():
     assert not jit.is_compiled(batch.run_driver_py)
 
 
+@pytest.mark.slow
 @needs_numba
 @pytest.mark.parametrize("name", list(ref.DRIVER_CASES))
 def test_compiled_driver_runs_are_the_recorded_ones(name):

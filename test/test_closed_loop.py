@@ -54,6 +54,7 @@ CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(CASES))
 def test_compiled_loop_equals_the_object_loop_bit_for_bit(name):
     files, overrides, duration, rate, pushes = CASES[name]

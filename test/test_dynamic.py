@@ -181,6 +181,7 @@ def test_extreme_commands_saturate_the_torque_and_stay_finite(v_x, omega):
         p.step(math.nan, 0.0, dt)
 
 
+@pytest.mark.slow
 def test_first_order_convergence_in_the_step():
     def run(max_step):
         p = DynamicPlant(max_step=max_step)

@@ -157,6 +157,7 @@ def _write_pkg(root, changes=None):
         (root / "pkg" / name).write_text(textwrap.dedent(text))
 
 
+@pytest.mark.slow
 @needs_numba
 def test_the_cache_is_used_and_keyed_on_the_source_of_every_reachable_module(tmp_path):
     _write_pkg(tmp_path)

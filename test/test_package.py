@@ -65,6 +65,7 @@ def colcon_ws(tmp_path_factory):
     return ws
 
 
+@pytest.mark.slow
 def test_colcon_build_and_ament_index(colcon_ws):
     prefix = colcon_ws / "install" / "ssmr_stabilizer"
     code = ("from ament_index_python.packages import get_package_prefix as p;"
@@ -84,6 +85,7 @@ def test_colcon_build_and_ament_index(colcon_ws):
         assert (share / "launch" / name).exists(), name
 
 
+@pytest.mark.slow
 def test_installed_executable_runs_from_the_install_space(colcon_ws):
     prefix = colcon_ws / "install" / "ssmr_stabilizer"
     site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / \
@@ -101,6 +103,7 @@ def test_installed_executable_runs_from_the_install_space(colcon_ws):
     assert "'gamma'" in r.stderr and "> 0" in r.stderr
 
 
+@pytest.mark.slow
 def test_colcon_test_runs_the_suite(colcon_ws):
     env = dict(os.environ, AMENT_PREFIX_PATH=str(VENV_BIN.parent))
     r = subprocess.run([str(VENV_BIN / "colcon"), "test", "--base-paths", "src",
@@ -114,24 +117,97 @@ def test_colcon_test_runs_the_suite(colcon_ws):
     assert m and int(m.group(1)) > 0, r.stdout
 
 
-def test_cores_import_no_ros_and_not_each_other():
-    """The dependency rule of the design: nodes -> cores, never cores -> ROS or core -> core."""
-    shells = {"controller_node.py", "sim_node.py"}  # and ssmr_common/ros_*.py
-    ros = ("rclpy", "rcl_interfaces", "nav_msgs", "geometry_msgs", "std_msgs", "std_srvs",
-           "rosgraph_msgs", "diagnostic_msgs", "visualization_msgs", "tf2_msgs", "launch",
-           "launch_ros")
-    for pkg, other in (("ssmr_control", "ssmr_sim"), ("ssmr_sim", "ssmr_control"),
-                       ("ssmr_common", None)):
-        for path in (ROOT / pkg).glob("*.py"):
-            if path.name in shells or (pkg == "ssmr_common" and path.name.startswith("ros_")):
+#: Our packages, and which of ours each may import (the layers of the design: the pure
+#: cores at the bottom, the rclpy shell beside them, the tools on top).
+LAYERS = {
+    "ssmr_common": set(),
+    "ssmr_ros": {"ssmr_common"},
+    "ssmr_control": {"ssmr_common"},
+    "ssmr_sim": {"ssmr_common"},
+    "ssmr_study": {"ssmr_common", "ssmr_control", "ssmr_sim"},
+    "ssmr_bag": {"ssmr_common", "ssmr_ros", "ssmr_control", "ssmr_sim", "ssmr_study"},
+    "ssmr_launch": {"ssmr_common", "ssmr_ros", "ssmr_control", "ssmr_sim", "ssmr_study",
+                    "ssmr_bag"},
+}
+#: The nodes: the only modules of a core package that may import ROS and the shell.
+SHELLS = {"ssmr_control/controller_node.py", "ssmr_sim/sim_node.py"}
+ROS = ("rclpy", "rcl_interfaces", "nav_msgs", "geometry_msgs", "std_msgs", "std_srvs",
+       "rosgraph_msgs", "diagnostic_msgs", "visualization_msgs", "tf2_msgs", "lifecycle_msgs",
+       "launch", "launch_ros")
+
+
+def _imports(path: Path) -> list[str]:
+    """Every module ``path`` imports, at the top or inside a function, as absolute names."""
+    pkg = path.parent.name
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level == 0 and node.module:
+                base = node.module
+            elif node.level == 1:
+                base = f"{pkg}.{node.module}" if node.module else pkg
+            else:
                 continue
-            for node in ast.walk(ast.parse(path.read_text())):
-                names = []
-                if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                    names = [node.module]
-                elif isinstance(node, ast.Import):
-                    names = [a.name for a in node.names]
-                for name in names:
-                    top = name.split(".")[0]
-                    assert top not in ros, f"{path.name} imports {name}"
-                    assert top != other, f"{path.name} imports {name}"
+            if base in LAYERS:  # from pkg import module
+                out += [f"{base}.{a.name}" for a in node.names]
+            else:
+                out.append(base)
+        elif isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+    return out
+
+
+def _modules() -> dict[str, Path]:
+    return {f"{p.parent.name}.{p.stem}": p for pkg in LAYERS for p in (ROOT / pkg).glob("*.py")}
+
+
+def test_packages_import_only_the_layers_below_them_and_the_cores_no_ros():
+    """Cores (control, sim) never import each other, ROS or the shell, except their node;
+    the pure helpers import none of ours; the offline study imports no ROS."""
+    assert set(LAYERS) <= {p.parent.name for p in ROOT.glob("ssmr_*/__init__.py")}
+    for name, path in _modules().items():
+        pkg = name.split(".")[0]
+        rel = f"{pkg}/{path.name}"
+        allowed = LAYERS[pkg] | {pkg} | ({"ssmr_ros"} if rel in SHELLS else set())
+        for imp in _imports(path):
+            top = imp.split(".")[0]
+            if top in LAYERS:
+                assert top in allowed, f"{rel} imports {imp}"
+            elif top in ROS:
+                assert pkg in ("ssmr_ros", "ssmr_bag", "ssmr_launch") or rel in SHELLS, (
+                    f"{rel} imports {imp}")
+
+
+def test_no_import_circles():
+    """No module reaches itself through imports, lazy ones inside functions included."""
+    mods = _modules()
+    graph = {m: {i for i in _imports(p) if i in mods and i != m} for m, p in mods.items()}
+    done: set[str] = set()
+
+    def visit(m: str, path: list[str]) -> None:
+        if m in path:
+            pytest.fail("import circle: " + " -> ".join([*path[path.index(m):], m]))
+        if m in done:
+            return
+        for n in sorted(graph[m]):
+            visit(n, [*path, m])
+        done.add(m)
+
+    for m in sorted(graph):
+        visit(m, [])
+
+
+def test_every_qos_comes_from_the_qos_module():
+    """No publisher or subscription of ours takes a bare depth: each QoS has its reason in
+    ssmr_ros/qos.py."""
+    for name, path in _modules().items():
+        if name == "ssmr_ros.qos" or name == "ssmr_bag.synthetic":  # synthetic: the test's writer
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                    and node.func.attr in ("create_publisher", "create_subscription")):
+                for arg in [*node.args, *(k.value for k in node.keywords)]:
+                    assert not (isinstance(arg, ast.Constant) and type(arg.value) is int), (
+                        f"{path.name}:{node.lineno}: {node.func.attr} with a bare depth")
+                    assert not (isinstance(arg, ast.Call) and getattr(arg.func, "id", "")
+                                == "QoSProfile"), f"{path.name}:{node.lineno}: QoSProfile here"

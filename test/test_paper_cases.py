@@ -69,6 +69,7 @@ def test_experiment_cli_writes_outputs(tmp_path):
     assert header.startswith("t,X,Y,theta")
 
 
+@pytest.mark.slow
 def test_experiment_cli_sweep(tmp_path):
     # The old form: NAME alone is the controller's; per-run outputs when asked (--per-run).
     rc = main(["--params", str(CONFIG / "paper_gamma8.yaml"), "--duration", "0.5",

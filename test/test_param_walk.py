@@ -10,6 +10,8 @@ from ssmr_control.params import CONTROLLER_SPEC
 from ssmr_sim.params import SIM_SPEC
 from ssmr_sim.sim_node import SimNode
 
+pytestmark = pytest.mark.ros
+
 
 def bad_values(p):
     """Values the spec must refuse: out of range, wrong type, wrong length."""

@@ -100,6 +100,7 @@ def check_outcome(code: int, err: str) -> None:
         assert not lines[0].startswith("ssmr_bag: error: "), err  # the catch-all
 
 
+@pytest.mark.slow
 @examples(60)
 @given(how=damages, as_dir=st.booleans())
 def test_every_command_on_a_damaged_bag_exits_0_or_1_with_one_line(original, how, as_dir):

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
 
@@ -53,6 +54,7 @@ def unicycle(X: float, Y: float, theta: float, v: float, w: float, T: float):
     return X + v * T * math.cos(theta), Y + v * T * math.sin(theta), th
 
 
+@pytest.mark.slow
 @examples(150)
 @given(p=typed_params(ControllerParams, CONTROLLER_SPEC), pose=poses,
        T=periods, n=st.integers(1, 4), use_step=st.booleans(),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
@@ -80,6 +81,7 @@ def test_odometry_check_returns_a_reason_or_none_and_never_raises(m, odom_frame,
     assert not base_frame or not m.child_frame_id or m.child_frame_id == base_frame
 
 
+@pytest.mark.slow
 @examples(150)
 @given(m=odometry(), p=typed_params(ControllerParams, CONTROLLER_SPEC),
        T=st.floats(min_value=1e-4, max_value=0.25))

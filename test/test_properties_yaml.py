@@ -107,6 +107,7 @@ def one_line_of_ours(err: str, prog: str) -> str:
     return lines[-1]
 
 
+@pytest.mark.slow
 @examples(100)
 @given(data=files)
 @example(data=DEEP)
@@ -129,6 +130,7 @@ def test_experiment_takes_a_file_or_refuses_it_in_one_line(data):
         assert "params.yaml" in line or "parameter '" in line, line
 
 
+@pytest.mark.slow
 @examples(3)
 @given(data=files)
 @example(data=DEEP)
@@ -188,6 +190,7 @@ def run_node(module: str, prog: str, data: bytes, env: dict) -> None:
         one_line_of_ours(text, prog)
 
 
+@pytest.mark.slow
 @examples(3)
 @given(data=files)
 @example(data=NOT_YAML)  # refused before rcl sees it: one line, ours
@@ -197,6 +200,7 @@ def test_controller_takes_a_file_or_refuses_it_in_one_line(data, node_env):
     run_node("ssmr_control.controller_node", "ssmr_controller", data, node_env)
 
 
+@pytest.mark.slow
 @examples(2)
 @given(data=files)
 @example(data=OUT_OF_RANGE)

@@ -15,6 +15,8 @@ import pytest
 from conftest import release_domain, unique_domain_id
 from ros2cli import Session, build_workspace, find_cli
 
+pytestmark = [pytest.mark.ros, pytest.mark.cli]
+
 SHARE = "$(ros2 pkg prefix ssmr_stabilizer)/share/ssmr_stabilizer"
 LAUNCH_TIMEOUT = 300  # s: a lock-step launch on a busy 2-core machine
 

@@ -182,6 +182,7 @@ def test_rows_hold_the_swept_values_and_the_runs_metrics(reference):
         (8.0, [0.5, 0.5, 1.0])]
 
 
+@pytest.mark.dask
 def test_local_cluster_with_two_workers_equals_the_serial_run(tmp_path, reference):
     from ssmr_study.experiment import run_point
     from ssmr_study.sweep import Cluster, run_sweep
@@ -205,6 +206,7 @@ def test_csv_table_reads_back_equal(tmp_path, reference):
     assert main([*SMALL, "--out", str(tmp_path), "--workers", "0", "--format", "csv"]) == 0
 
 
+@pytest.mark.dask
 def test_scheduler_and_worker_processes_give_the_local_results(tmp_path, processes, reference):
     p = cli(*SMALL, "--out", str(tmp_path), "--scheduler", processes.address)
     out, err = p.communicate(timeout=180)
@@ -212,6 +214,7 @@ def test_scheduler_and_worker_processes_give_the_local_results(tmp_path, process
     assert rows_of(tmp_path) == reference["small"]
 
 
+@pytest.mark.dask
 def test_a_worker_killed_mid_sweep_loses_no_result(tmp_path, reference):
     """Two workers without a nanny: the killed one stays dead, its tasks must run on the other."""
     cluster = DaskProcesses(tmp_path / "dask", workers=2, nanny=False)
@@ -237,6 +240,7 @@ def test_a_worker_killed_mid_sweep_loses_no_result(tmp_path, reference):
         cluster.close()
 
 
+@pytest.mark.dask
 def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, reference):
     """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) on the embedded
     LocalCluster: the table is written, every process ends, no traceback; the same command
@@ -270,6 +274,7 @@ def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, r
     assert [r for r in rows if r in first] == first  # the first runs kept, as they were
 
 
+@pytest.mark.dask
 def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes, reference):
     out = tmp_path / "out"
     args = [*SLOW, "--out", str(out), "--scheduler", processes.address]

@@ -140,6 +140,7 @@ def test_bad_spaces_and_options_are_refused_before_anything_runs(tmp_path, capsy
 
 # -- real runs ---------------------------------------------------------------------------------
 
+@pytest.mark.dask
 def test_a_four_trial_run_writes_a_params_file_that_ssmr_experiment_loads(tuned, tmp_path):
     trials = read_table(tuned / "trials.parquet")
     assert [t["trial"] for t in trials] == [0, 1, 2, 3]
@@ -173,6 +174,7 @@ def test_a_four_trial_run_writes_a_params_file_that_ssmr_experiment_loads(tuned,
     assert max(settle) == best["value"]
 
 
+@pytest.mark.dask
 def test_the_same_seed_gives_the_same_study_on_any_cluster(tuned, tmp_path, space):
     """In this process, without Dask, the study is the one the worker processes gave."""
     out = tmp_path / "here"
@@ -185,6 +187,7 @@ def test_the_same_seed_gives_the_same_study_on_any_cluster(tuned, tmp_path, spac
     assert read_table(other / "trials.parquet") != read_table(out / "trials.parquet")
 
 
+@pytest.mark.dask
 def test_tuning_on_an_embedded_local_cluster(tmp_path, space):
     out = tmp_path / "local"
     assert tune.main(tune_args(space, out, "--workers", "2", "--trials", "2")) == 0
