@@ -20,6 +20,7 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 KINDS = ("odom", "cmd", "goal", "state", "clock", "diag")
 STATE_FIELDS = "k,two_k,tau_s"
@@ -58,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="wait after the acknowledgements (s)")
     ap.add_argument("--ack-timeout", type=float, default=30.0,
                     help="longest wait for the readers' acknowledgements (s)")
+    ap.add_argument("--go-file", default=None, metavar="PATH",
+                    help="publish once PATH exists (within --wait), instead of a second after"
+                         " the readers matched: for a reader that can say it has matched us")
     ap.add_argument("--ns", default="", help="namespace of the relative topics")
     args = ap.parse_args(argv)
     kinds = [k for k in args.kinds.split(",") if k]
@@ -101,8 +105,15 @@ def main(argv: list[str] | None = None) -> int:
     matched = all(p.get_subscription_count() >= args.subscribers for p in pubs.values())
     # Our writers have matched the readers; a reader matches our writer when it has our
     # announcement, which nothing here can observe, and a reader that matches late drops what
-    # came before. Give it a second (a loaded machine took more than the 0.2 s used before).
-    time.sleep(1.0)
+    # came before. The reader's side says so through --go-file; else give it a second (a
+    # loaded machine took more than the 0.2 s used before, and more than 1 s at a load of 7).
+    if args.go_file:
+        go = Path(args.go_file)
+        while not go.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        matched = matched and go.exists()
+    else:
+        time.sleep(1.0)
 
     counts = dict.fromkeys(pubs, 0)
     odom, cmd = Odometry(), (TwistStamped() if args.stamped else Twist())

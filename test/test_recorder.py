@@ -299,12 +299,19 @@ def test_a_recorder_far_behind_loses_nothing(tmp_path, ros_env, procs):
         bag = BagWriter(tmp_path / "behind")
         rec = Recorder(node, bag, ["odom", "cmd_vel"], DEFAULT_QOS_DEPTH)
         assert DEFAULT_QOS_DEPTH >= DEEP  # a recorder no shallower than the writers
+        go = tmp_path / "go"
         pub = start(procs, ros_env, "ssmr_bag.synthetic", "--kinds", "odom,cmd", "--rate",
-                    3000, "--count", count, "--depth", 10000, "--wait", 60, "--linger", 1)
+                    3000, "--count", count, "--depth", 10000, "--wait", 60, "--linger", 1,
+                    "--go-file", go)
+        # Our readers exist once the topics show in the graph, and have matched the writers
+        # (which a reader must, or it drops what came before) once they count them.
         deadline = time.monotonic() + 60
-        while len(rec.subscriptions) < 2 and time.monotonic() < deadline:
+        while (len(rec.subscriptions) < 2
+               or any(s.get_publisher_count() < 1 for s in rec.subscriptions.values())):
+            assert time.monotonic() < deadline, "the recorder never matched the publisher"
             executor.spin_once(timeout_sec=0.05)
         assert set(rec.subscriptions) == {"/odom", "/cmd_vel"}
+        go.touch()
         code, out, err = finish(pub, 120)  # all published, nothing taken yet
         assert code == 0, err
         res = json.loads(out.strip().splitlines()[-1])
