@@ -19,6 +19,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <!-- the managed controller: rclpy.lifecycle -->
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- /tf of the simulator; imported optionally (not on PyPI, so not in the venv) -->
   <exec_depend>tf2_msgs</exec_depend>
   <!-- the launch files -->

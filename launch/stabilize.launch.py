@@ -31,6 +31,9 @@ ARGUMENTS = (
     ("publish_clock", "", "the simulator publishes /clock: true or false (empty: true in the"
      " root namespace; also true when lockstep, use_sim_time or a sim-time recording needs"
      " it)"),
+    ("managed", "false", "the controller as a lifecycle (managed) node: it commands only once"
+     " configured and activated (ros2 lifecycle set, or a lifecycle manager)"),
+    ("autostart", "false", "managed: configure and activate the controller at start"),
 )
 
 
@@ -47,7 +50,8 @@ def _robot(context) -> Robot:
                  use_sim_time=use_sim_time,
                  initial_pose=number_list(arg["initial_pose"], 3, "initial_pose"),
                  goal=number_list(arg["goal"], 3, "goal"), base_frame=arg["base_frame"],
-                 publish_clock=publish_clock)
+                 publish_clock=publish_clock, managed=truthy(arg["managed"], "managed"),
+                 autostart=truthy(arg["autostart"], "autostart"))
 
 
 def _launch(context):

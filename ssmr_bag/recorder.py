@@ -28,7 +28,7 @@ from ssmr_ros.shutdown import StopRequest
 from .mcapfile import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagError, BagWriter, qos_dict
 
 #: The topics of a run (relative names resolve in the node's namespace).
-DEFAULT_TOPICS = ("odom", "cmd_vel", "goal_pose", "controller_state", "markers", "/tf",
+DEFAULT_TOPICS = ("odom", "ground_truth", "cmd_vel", "goal_pose", "controller_state", "markers", "/tf",
                   "/clock", "/diagnostics")
 POLL_PERIOD = 0.1  # s between graph polls for topics not yet subscribed
 DRAIN_IDLE, DRAIN_LIMIT = 0.1, 2.0  # s: after a stop, take queued messages until this quiet

@@ -37,8 +37,13 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.service import Service
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 from visualization_msgs.msg import MarkerArray
@@ -46,6 +51,7 @@ from visualization_msgs.msg import MarkerArray
 from ssmr_common.angles import yaw_from_quaternion
 from ssmr_common.params import ParameterError
 from ssmr_ros import qos as ros_qos
+from ssmr_ros.managed import managed_requested
 from ssmr_ros.params import Listened, ParameterGuard
 from ssmr_ros.shutdown import POLL, init_ros
 from ssmr_ros.viz import goal_markers
@@ -61,6 +67,7 @@ STATE_FIELDS = (
 )
 _QUAT_TOL = 1e-2  # |q| within 1 +- this; float32 drivers are not exactly unit
 _WARN_PERIOD = 2.0  # s between repeated warnings of one kind
+_FINAL_SPIN = 0.5  # s: after a lifecycle shutdown, for its service answer to leave
 STOP_ACK_WAIT = 3.0  # s: on the way out, the longest wait for the readers' acknowledgements
 _POSITION_MAX = CONTROLLER_SPEC["goal"].hi  # m: poses, like goals, within the declared range
 
@@ -96,10 +103,45 @@ def odometry_fault(msg: Odometry, odom_frame: str, base_frame: str) -> tuple[str
 
 
 class ControllerNode(Node):
-    """The stabilizer as a ROS 2 node (see the module docstring)."""
+    """The stabilizer as a ROS 2 node (see the module docstring).
+
+    The set-up is in two steps, those of a managed node: :meth:`configure` (parameters,
+    the law, publishers) and :meth:`activate` (subscriptions, the service, timers); the plain
+    node runs both at once, :class:`ManagedControllerNode` on request.
+    """
+
+    _STARTS_ACTIVE = True  # False: a lifecycle node, configured and activated on request
 
     def __init__(self, **kwargs) -> None:
         super().__init__("ssmr_controller", **kwargs)
+        self.samples = 0
+        self.saturated_samples = 0
+        self.rejected = 0
+        self.sent = {"cmd_vel": 0, "controller_state": 0, "/diagnostics": 0}  # published
+        self._reset_state()
+        self.active = False
+        self._active_handles: list = []  # what activate() created: destroyed by deactivate()
+        if self._STARTS_ACTIVE:
+            self.configure()
+            self.activate()
+
+    def _reset_state(self) -> None:
+        """The run's state, as before the first odometry (the counters are the process's)."""
+        self._last_stamp: float | None = None
+        self._period_est = 0.0
+        self._last_rx = time.monotonic()
+        self._got_odom = False
+        self._stopped = False  # a stop was sent and nothing else since
+        self._fault: str | None = None
+        self._warned: dict[str, float] = {}
+        self._pose: tuple[float, float] | None = None  # (X, Y) of the last valid odometry
+        self._goal_checked = False  # the running goal was checked against a pose
+        self._goal_fault: str | None = None  # why the start-up goal is refused
+        self._odom_stamp = None  # of the last odometry: the markers' stamp (sim time)
+
+    def configure(self) -> None:
+        """Declare and validate the parameters (raises :class:`ParameterError` with the
+        reason), build the law, create the publishers."""
         self.params = ParameterGuard(
             self, CONTROLLER_SPEC, lambda v: ControllerParams.from_dict(v, strict=False),
             self._apply_params,
@@ -108,20 +150,6 @@ class ControllerNode(Node):
         self.stab = Stabilizer(self.params.obj)
         self.enabled = v["enabled"]
         self.stamped = v["stamped"]
-        self._last_stamp: float | None = None
-        self._period_est = 0.0
-        self._last_rx = time.monotonic()
-        self._got_odom = False
-        self._stopped = False  # a stop was sent and nothing else since
-        self._fault: str | None = None
-        self._warned: dict[str, float] = {}
-        self.samples = 0
-        self.saturated_samples = 0
-        self.rejected = 0
-        self.sent = {"cmd_vel": 0, "controller_state": 0, "/diagnostics": 0}  # published
-        self._pose: tuple[float, float] | None = None  # (X, Y) of the last valid odometry
-        self._goal_checked = False  # the running goal was checked against a pose
-        self._goal_fault: str | None = None  # why the start-up goal is refused
         # Added after the guard's callback, so called before it (rclpy calls the last added
         # first): a goal too far is refused before the guard takes the change.
         self.add_on_set_parameters_callback(self._check_goal_distance)
@@ -137,16 +165,6 @@ class ControllerNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics",
                                               ros_qos.diagnostics_pub())
         self.marker_pub = self.create_publisher(MarkerArray, "markers", ros_qos.marker_pub())
-        self._odom_stamp = None  # of the last odometry: the markers' stamp (sim time)
-        # Only the newest odometry matters to a controller: no backlog of stale poses.
-        self.create_subscription(Odometry, "odom", self._on_odom, ros_qos.odom_sub())
-        self.create_subscription(PoseStamped, "goal_pose", self._on_goal, ros_qos.goal_sub())
-        self.create_service(SetBool, "~/enable", self._on_enable)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(max(0.005, min(0.1, v["odom_timeout"] / 5)), self._watchdog,
-                          clock=steady)
-        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.create_timer(1.0, self.publish_goal, clock=steady)  # for viewers that join late
 
         self._cmd = cmd_type()
         self._twist = self._cmd.twist if self.stamped else self._cmd
@@ -159,6 +177,45 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"gamma={p.gamma:g} rho={p.rho:g} k1={p.k1:g} k2={p.k2:g} goal={list(p.goal)} "
             f"law={p.discretization} cmd_vel={'TwistStamped' if self.stamped else 'Twist'}")
+
+    def activate(self) -> None:
+        """Start taking odometry and goals and commanding."""
+        v = self.params.values
+        # Only the newest odometry matters to a controller: no backlog of stale poses.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._active_handles = [
+            self.create_subscription(Odometry, "odom", self._on_odom, ros_qos.odom_sub()),
+            self.create_subscription(PoseStamped, "goal_pose", self._on_goal,
+                                     ros_qos.goal_sub()),
+            self.create_service(SetBool, "~/enable", self._on_enable),
+            self.create_timer(max(0.005, min(0.1, v["odom_timeout"] / 5)), self._watchdog,
+                              clock=steady),
+            self.create_timer(1.0, self._publish_diagnostics, clock=steady),
+            self.create_timer(1.0, self.publish_goal, clock=steady),  # for late viewers
+        ]
+        self.active = True
+
+    def deactivate(self) -> None:
+        """Command a stop and take nothing more until activated again."""
+        self._publish_cmd(0.0, 0.0)
+        self._stopped = True
+        self._last_stamp = None  # resume with a fresh oscillator and schedule
+        for handle in self._active_handles:
+            destroy = {Subscription: self.destroy_subscription, Service: self.destroy_service,
+                       Timer: self.destroy_timer}[type(handle)]
+            destroy(handle)
+        self._active_handles = []
+        self.active = False
+
+    def cleanup(self) -> None:
+        """Undo :meth:`configure`: publishers and parameter callbacks go; the parameters
+        stay declared with their values, for the next :meth:`configure` to validate."""
+        self.params.close()
+        self.remove_on_set_parameters_callback(self._check_goal_distance)
+        self.remove_post_set_parameters_callback(self._goal_set)
+        for pub in (self.cmd_pub, self.state_pub, self.diag_pub, self.marker_pub):
+            self.destroy_publisher(pub)
+        self._reset_state()
 
     # -- parameters ----------------------------------------------------------------------
     def _apply_params(self, obj: ControllerParams, values) -> None:
@@ -391,17 +448,94 @@ class ControllerNode(Node):
         self.sent["/diagnostics"] += 1
 
 
+class ManagedControllerNode(ControllerNode, LifecycleNode):
+    """``ssmr_controller`` as a lifecycle (managed) node, as Nav2's servers are.
+
+    *configure*: declare and validate the parameters (a bad one: the transition fails, the
+    reason is logged, the node stays unconfigured); *activate*: take odometry and command;
+    *deactivate*: one stop on ``cmd_vel``, then nothing; *cleanup*: back to unconfigured
+    (the parameters keep their values, checked again at the next configure); *shutdown*:
+    a stop when active, then the process ends. rclpy refuses a transition that the current
+    state does not allow.
+    """
+
+    _STARTS_ACTIVE = False
+
+    def __init__(self, **kwargs) -> None:
+        self.finalized = False
+        self.configured = False
+        super().__init__(**kwargs)
+        self.get_logger().info("managed: unconfigured (ros2 lifecycle set <node> configure)")
+
+    def _LifecycleNodeMixin__on_change_state(self, req, resp):  # noqa: N802 - rclpy's name
+        """rclpy's ``change_state`` service, which raises (and so ends the node) on a
+        transition id the current state does not have: refused with ``success: false`` and
+        a warning instead, as rclcpp does (a transition label is refused so by rclpy)."""
+        try:
+            return LifecycleNode._LifecycleNodeMixin__on_change_state(self, req, resp)
+        except _rclpy.RCLError as exc:
+            self.get_logger().warning(f"transition {req.transition.id} refused in state"
+                                      f" {self._state_machine.current_state[1]}: {exc}")
+            resp.success = False
+            return resp
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.configure()
+        except ParameterError as exc:
+            self.get_logger().error(f"configure refused: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.configured = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.activate()
+        self.get_logger().info("active: commanding")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.deactivate()
+        self.get_logger().info("inactive: stopped, not commanding")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.cleanup()
+        self.configured = False
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.active:
+            self.deactivate()
+            ros_qos.wait_acked([self.cmd_pub], STOP_ACK_WAIT)  # the stop reaches the driver
+        if self.configured:
+            self.cleanup()
+            self.configured = False
+        self.finalized = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.active:
+            self.deactivate()
+        return TransitionCallbackReturn.SUCCESS
+
+
 def main(args: list[str] | None = None) -> int:
     stop = init_ros(args, "ssmr_controller", __doc__ or "", CONTROLLER_SPEC)
     node = None
     code = 0
     try:
-        node = ControllerNode()
+        argv = list(sys.argv if args is None else args)
+        node = (ManagedControllerNode if managed_requested(argv, "ssmr_controller")
+                else ControllerNode)()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while node.context.ok() and not stop:
+        while node.context.ok() and not stop and not getattr(node, "finalized", False):
             executor.spin_once(timeout_sec=POLL)
-        if stop:
+        if not stop and node.context.ok():  # shut down: the answer to the request goes out
+            end = time.monotonic() + _FINAL_SPIN
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=POLL)
+        if stop and node.active:
             # Leaving on a signal: the robot must not coast on our last command until the
             # driver's own timeout stops it.
             node.stop_robot()

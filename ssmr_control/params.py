@@ -71,6 +71,9 @@ CONTROLLER_SPEC = Spec([
     Param("lockstep", False, "the simulator runs in lock-step: cmd_vel keeps every command"
           " until each reader has it (a recorder loses none); false (real time): only the"
           " newest, so that a slow driver is never handed a backlog", read_only=True),
+    Param("managed", False, "a lifecycle (managed) node: starts unconfigured, commands only"
+          " once configured and activated (ros2 lifecycle set, or a lifecycle manager);"
+          " false: starts active", read_only=True),
     Param("max_goal_distance", 5.0, "refuse a goal (goal_pose or a new goal parameter) farther"
           " than this from the current pose (m); the goal at start-up is checked against the"
           " first odometry (too far: no motion, diagnostics ERROR); 0 = no limit",

@@ -3,8 +3,9 @@
 One robot is ``ssmr_controller``, ``ssmr_sim`` and, with ``record``, ``ssmr_record``, in
 one namespace, from one parameter file. The order is that of ``ssmr_demo``: with a
 recorder, the simulator starts once the recorder has subscribed to the controller's
-``cmd_vel`` and ``controller_state`` (it says so on its output), and then waits for its
-``wait_subscribers`` (controller and recorder) on ``odom``, so the bag has the run from the
+``cmd_vel`` and ``controller_state`` (it says so on its output), and then waits for a
+reader of ``odom`` (``wait_subscribers``) and for the recorder node itself
+(``wait_recorder``: its subscriptions in the graph, matched), so the bag has the run from the
 first message; when the simulator ends (``duration``) the launch shuts down, which stops
 the others with SIGINT (the recorder finalizes its bag).
 
@@ -71,6 +72,8 @@ class Robot:
     goal: list[float] | None = None
     base_frame: str = ""
     publish_clock: bool | None = None  # None: the simulator's own default
+    managed: bool = False  # the controller as a lifecycle node
+    autostart: bool = False  # managed: configure and activate it at once (Nav2's autostart)
 
     @property
     def ns(self) -> str:
@@ -115,7 +118,9 @@ def robot_actions(robot: Robot) -> tuple[list, object]:
     sim_time = {"use_sim_time": robot.use_sim_time}
     ctrl_params: dict = {"lockstep": robot.lockstep, **sim_time}
     sim_params: dict = {"lockstep": robot.lockstep, "duration": robot.duration,
-                        "wait_subscribers": 2 if robot.record else 1}
+                        "wait_subscribers": 0 if robot.managed and not robot.autostart else 1}
+    if robot.record:  # the recorder itself, not any reader (a viewer) of odom
+        sim_params["wait_recorder"] = "ssmr_record"
     if robot.lockstep:
         ctrl_params["odom_timeout"] = LOCKSTEP_ODOM_TIMEOUT
     if robot.goal is not None:
@@ -127,12 +132,17 @@ def robot_actions(robot: Robot) -> tuple[list, object]:
     if robot.publish_clock is not None:
         sim_params["publish_clock"] = robot.publish_clock
     env = {"PYTHONUNBUFFERED": "1"}  # the nodes' own lines appear as they are printed
-    ctrl = Node(package=PACKAGE, executable="ssmr_controller", namespace=ns,
-                parameters=[config, ctrl_params], output="screen", additional_env=env)
+    managing: list = []
+    if robot.managed:
+        ctrl_params["managed"] = True
+        ctrl, managing = _managed_controller(ns, [config, ctrl_params], env, robot.autostart)
+    else:
+        ctrl = Node(package=PACKAGE, executable="ssmr_controller", namespace=ns,
+                    parameters=[config, ctrl_params], output="screen", additional_env=env)
     sim = Node(package=PACKAGE, executable="ssmr_sim", namespace=ns,
                parameters=[config, sim_params], output="screen", additional_env=env)
     if not robot.record:
-        return [ctrl, sim], sim
+        return [*managing, ctrl, sim], sim
     # The bag on sim time when the run has its own clock (lock-step, or use_sim_time).
     clocked = (robot.lockstep or robot.use_sim_time) and robot.publish_clock is not False
     rec = Node(package=PACKAGE, executable="ssmr_record", namespace=ns,
@@ -143,9 +153,41 @@ def robot_actions(robot: Robot) -> tuple[list, object]:
     return [
         RegisterEventHandler(OnProcessIO(target_action=rec, on_stdout=gate.on_output,
                                          on_stderr=gate.on_output)),
-        rec, ctrl,
+        rec, *managing, ctrl,
         TimerAction(period=RECORDER_WAIT, actions=[_start_later(gate)]),
     ], sim
+
+
+def _managed_controller(ns: str, parameters: list, env: dict, autostart: bool):
+    """The controller as a launch_ros LifecycleNode and, with ``autostart``, the events that
+    configure it once its process runs and activate it once it is inactive (as Nav2's
+    lifecycle manager does with ``autostart``)."""
+    import lifecycle_msgs.msg
+    from launch.actions import EmitEvent, RegisterEventHandler
+    from launch.event_handlers import OnProcessStart
+    from launch.events import matches_action
+    from launch_ros.actions import LifecycleNode
+    from launch_ros.event_handlers import OnStateTransition
+    from launch_ros.events.lifecycle import ChangeState
+
+    ctrl = LifecycleNode(package=PACKAGE, executable="ssmr_controller", name="ssmr_controller",
+                         namespace=ns, parameters=parameters, output="screen",
+                         additional_env=env)
+    if not autostart:
+        return ctrl, []
+    T = lifecycle_msgs.msg.Transition
+
+    def change(transition: int):
+        return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(ctrl),
+                                           transition_id=transition))
+
+    return ctrl, [
+        RegisterEventHandler(OnProcessStart(target_action=ctrl,
+                                            on_start=[change(T.TRANSITION_CONFIGURE)])),
+        RegisterEventHandler(OnStateTransition(target_lifecycle_node=ctrl, goal_state="inactive",
+                                               start_state="configuring",
+                                               entities=[change(T.TRANSITION_ACTIVATE)])),
+    ]
 
 
 def _start_later(gate: _StartWhenReady):

@@ -109,7 +109,8 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
         sim_args = [*ros, "-p", f"duration:={duration}", "-p",
                     f"lockstep:={'true' if lockstep else 'false'}", "-p",
                     f"real_time_factor:={real_time_factor}", "-p",
-                    f"wait_subscribers:={2 if record else 1}"]
+                    "wait_subscribers:=1",
+                    *(["-p", "wait_recorder:=ssmr_record"] if record else [])]
         t0 = time.monotonic()
         sim = _start("ssmr_sim.sim_node", sim_args, out / "sim.log", env)
         procs.append(sim)

@@ -82,6 +82,9 @@ def declare_spec(node: Node, spec: Spec) -> dict[str, Any]:
     overrides = getattr(node, "_parameter_overrides", {})
     values = {}
     for p in spec:
+        if node.has_parameter(p.name):  # declared by an earlier configure: as it is now
+            values[p.name] = node.get_parameter(p.name).value
+            continue
         value = list(p.default) if p.kind == "float_list" else p.default
         if p.name in overrides:
             value = coerce(p, overrides[p.name].value)
@@ -119,6 +122,12 @@ class ParameterGuard:
         node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
+
+    def close(self) -> None:
+        """Stop guarding (a managed node's cleanup); the parameters stay declared."""
+        self._node.remove_pre_set_parameters_callback(self._pre_set)
+        self._node.remove_on_set_parameters_callback(self._on_set)
+        self._node.remove_post_set_parameters_callback(self._post_set)
 
     def _pre_set(self, params: list[Parameter]) -> list[Parameter]:
         out = []

@@ -109,6 +109,12 @@ def goal_sub() -> QoSProfile:
     return _reliable(10)
 
 
+def viewer_sub() -> QoSProfile:
+    """The live view's readers (ssmr_ros/live.py): best effort, so they match reliable and
+    best-effort writers alike, and never hold a writer back; the newest few."""
+    return QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
 def push_sub() -> QoSProfile:
     """Simulator's ``~/push``: a test's or a user's shove, rare, each one applied."""
     return _reliable(10)

@@ -78,6 +78,11 @@ SIM_SPEC = Spec([
     Param("wait_subscribers", 1, "the run (lock-step or real time) starts once odom has this"
           " many subscribers (controller, recorders, ...), waiting at most 30 s", lo=0, hi=100,
           read_only=True),
+    Param("wait_recorder", "", "also wait (at most 30 s) for this recorder node (a name in"
+          " our namespace, e.g. ssmr_record, or /ns/name): until the graph lists its"
+          " subscription to odom and every reader the graph lists on each topic it takes from"
+          " us has matched our publisher, so the bag has the run from t = 0 whatever other"
+          " readers are there; empty: none", read_only=True),
     Param("lockstep_timeout", 1.0, "longest wait for a command in lock-step (wall s)", **_POS),
     Param("stamped", False, "take geometry_msgs/TwistStamped instead of Twist on cmd_vel",
           read_only=True),
@@ -91,6 +96,9 @@ SIM_SPEC = Spec([
           read_only=True),
     Param("tf_rate", 100.0, "at most this many /tf messages per sim second, one per"
           " odometry message at or below odom_rate (Hz)", **_POS),
+    Param("foxglove_port", 0, "serve a live view over the Foxglove WebSocket protocol on this"
+          " port (foxglove-sdk; no ROS topics, so it can run beside a foxglove_bridge, whose"
+          " default is 8765; e.g. 8766), 0 = off", lo=0, hi=65535, read_only=True),
     Param("marker_rate", 10.0, "markers (footprint, heading, trail) per sim second on"
           " 'markers' (visualization_msgs/MarkerArray), 0 = none (Hz)", lo=0.0),
 ])

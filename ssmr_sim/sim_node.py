@@ -28,6 +28,7 @@ import rclpy
 from geometry_msgs.msg import Twist, TwistStamped, Vector3
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import NodeNameNonExistentError
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -107,6 +108,14 @@ class SimNode(Node):
             self._make_markers()
         self._next_tf = 0.0  # sim time of the next /tf and markers message
         self._next_marker = 0.0
+        self.live = None  # the live view (foxglove_port): ssmr_ros/live.py
+        if v["foxglove_port"]:
+            from ssmr_live.view import Body
+            from ssmr_ros.live import LiveFeed
+
+            p = self.params.obj
+            self.live = LiveFeed(self, v["foxglove_port"], Body(p.a, p.b, p.half_track, p.wheel_radius),
+                                 v["odom_frame"], v["base_frame"])
 
         self._odom = Odometry()
         self._odom.header.frame_id = v["odom_frame"]
@@ -237,10 +246,17 @@ class SimNode(Node):
         if self._truth_listened:
             self._publish_truth()
         self._publish_views(t, m.header.stamp, st.X, st.Y, st.theta)
+        if self.live is not None:
+            self.live.plant(t, st.v_y, st.omega)
 
     def _publish_views(self, t: float, stamp, x: float, y: float, theta: float) -> None:
         """/tf and the markers of the odometry just published, each at its own rate."""
         v = self.params.values
+        if self.live is not None:  # the scene at the markers' rate (10 Hz if none)
+            rate = v["marker_rate"] or 10.0
+            self.live.pose(t, x, y, theta, scene=t >= self._next_marker - 1e-9)
+            if v["marker_rate"] <= 0.0 and t >= self._next_marker - 1e-9:
+                self._next_marker = t + 1.0 / rate
         if self._tf is not None and t >= self._next_tf - 1e-9:
             self._tf.publish(stamp, x, y, theta)
             self._next_tf = t + 1.0 / v["tf_rate"]
@@ -322,6 +338,8 @@ class SimNode(Node):
         self._set_cmd(v_x, omega)
         self._cmd_time = self.t_sim
         self.commands += 1
+        if self.live is not None:
+            self.live.command(self.t_sim, v_x, omega)
 
     def _on_push(self, msg: Vector3) -> None:
         if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
@@ -355,22 +373,43 @@ class SimNode(Node):
     def _readers_ready(self) -> bool:
         if self.odom_pub.get_subscription_count() < self.params.values["wait_subscribers"]:
             return False
+        if self.params.values["wait_recorder"] and not self._recorder_ready():
+            return False
         # Lock-step also needs someone to answer.
         return not self.lockstep or self.count_publishers(self._cmd_sub.topic_name) > 0
+
+    def _recorder_ready(self) -> bool:
+        """The named recorder subscribes to odom (the graph's list of its subscriptions), and
+        on each of our topics it takes, our publisher has matched every reader the graph
+        lists there (so the recorder's among them)."""
+        name = self.params.values["wait_recorder"]
+        ns, _, node = (name if name.startswith("/") else
+                       f"{self.get_namespace().rstrip('/')}/{name}").rpartition("/")
+        try:
+            taken = {t for t, _ in self.get_subscriber_names_and_types_by_node(node, ns or "/")}
+        except NodeNameNonExistentError:
+            return False
+        if self.odom_pub.topic_name not in taken:
+            return False
+        return all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name)
+                   for _, pub in self.recorded_publishers() if pub.topic_name in taken)
 
     def wait_for_readers(self, executor: SingleThreadedExecutor) -> None:
         """Start only once the readers are there (bounded): a recorder misses no message."""
         deadline = time.monotonic() + _WAIT_LIMIT
         if not self._readers_ready():
             n = self.params.values["wait_subscribers"]
+            rec = self.params.values["wait_recorder"]
             self.get_logger().info(
                 f"waiting for {n} reader{'s' if n > 1 else ''} of odom (wait_subscribers)"
+                + (f", the recorder {rec} (wait_recorder)" if rec else "")
                 + (" and a publisher of cmd_vel" if self.lockstep else ""))
         while self.running() and not self._readers_ready():
             if time.monotonic() > deadline:
                 self.get_logger().warning(
                     f"starting after {_WAIT_LIMIT:g} s without all the readers of"
-                    " wait_subscribers")
+                    " wait_subscribers" + (" and wait_recorder"
+                                           if self.params.values["wait_recorder"] else ""))
                 break
             executor.spin_once(timeout_sec=0.05)
         # Our side has matched them; give their side a moment too, or a reader that matches
@@ -520,6 +559,8 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.done = True
+            if node.live is not None:
+                node.live.close()
             node.destroy_node()
         rclpy.try_shutdown()
     return code
