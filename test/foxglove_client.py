@@ -75,7 +75,7 @@ class Client:
             while not self._stop:
                 try:
                     raw = await asyncio.wait_for(ws.recv(), 0.1)
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     continue
                 except websockets.ConnectionClosed:
                     return

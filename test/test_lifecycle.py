@@ -115,8 +115,8 @@ def test_managed_controller_configure_activate_deactivate_cleanup_shutdown(ros2)
         assert "Set parameter successful" in r.stdout, r.stdout + r.stderr
         assert "Transitioning failed" in lifecycle_set(ros2, "configure")
         assert lifecycle_state(ros2) == "unconfigured"
-        assert ros2.wait_for(lambda: re.search(r"configure refused: .*gamma.*> 0", ros2.log(ctrl)), 30), \
-            ros2.log(ctrl)
+        refused = re.compile(r"configure refused: .*gamma.*> 0")
+        assert ros2.wait_for(lambda: refused.search(ros2.log(ctrl)), 30), ros2.log(ctrl)
         r = ros2.run(f"ros2 param set {NODE} gamma 8.0")
         assert "Transitioning successful" in lifecycle_set(ros2, "configure")
 
