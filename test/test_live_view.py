@@ -9,12 +9,13 @@ import re
 import socket
 
 import pytest
+from foxglove_client import Client
 from rosbags.highlevel import AnyReader
 
-from conftest import ROOT
-from foxglove_client import Client
-from rosproc import start, stop
 from ssmr_live.view import CHANNELS, FIELDS
+
+from conftest import ROOT
+from rosproc import start, stop
 
 CONFIG = ROOT / "config" / "minitracker.yaml"
 pytest.importorskip("foxglove", reason="foxglove-sdk not installed (pip install -r"
