@@ -10,7 +10,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=["ssmr_common", "ssmr_ros", "ssmr_control", "ssmr_sim", "ssmr_study", "ssmr_bag",
-              "ssmr_launch"],
+              "ssmr_launch", "ssmr_live"],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -4,6 +4,8 @@
     ros2 launch ssmr_stabilizer stabilize.launch.py lockstep:=true duration:=10.0 \\
         config:=paper_gamma8.yaml record:=runs/g8                          # ends by itself
     ros2 launch ssmr_stabilizer stabilize.launch.py namespace:=robot1 record:=runs/r1
+    ros2 launch ssmr_stabilizer stabilize.launch.py foxglove:=8766     # live view, port 8766
+    ros2 launch ssmr_stabilizer stabilize.launch.py managed:=true autostart:=true rviz:=true
 
 When the simulator ends (``duration`` > 0) the launch shuts down: the controller and the
 recorder are stopped with SIGINT, the bag is finalized, and ``ros2 launch`` exits 0.
@@ -13,7 +15,15 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 
-from ssmr_launch.actions import Robot, number_list, robot_actions, shutdown_when_all_exit, truthy
+from ssmr_launch.actions import (
+    Robot,
+    number_list,
+    port,
+    robot_actions,
+    rviz_actions,
+    shutdown_when_all_exit,
+    truthy,
+)
 
 ARGUMENTS = (
     ("config", "minitracker.yaml", "parameter file of both nodes: a path, or the name of one"
@@ -34,6 +44,10 @@ ARGUMENTS = (
     ("managed", "false", "the controller as a lifecycle (managed) node: it commands only once"
      " configured and activated (ros2 lifecycle set, or a lifecycle manager)"),
     ("autostart", "false", "managed: configure and activate the controller at start"),
+    ("foxglove", "0", "serve the live view (Foxglove WebSocket protocol, foxglove-sdk) on this"
+     " port, e.g. 8766 (foxglove_bridge's default is 8765); 0: off"),
+    ("rviz", "false", "start rviz2 with share/ssmr_stabilizer/rviz/stabilize.rviz (where rviz2"
+     " is installed)"),
 )
 
 
@@ -51,11 +65,14 @@ def _robot(context) -> Robot:
                  initial_pose=number_list(arg["initial_pose"], 3, "initial_pose"),
                  goal=number_list(arg["goal"], 3, "goal"), base_frame=arg["base_frame"],
                  publish_clock=publish_clock, managed=truthy(arg["managed"], "managed"),
-                 autostart=truthy(arg["autostart"], "autostart"))
+                 autostart=truthy(arg["autostart"], "autostart"),
+                 foxglove=port(arg["foxglove"]))
 
 
 def _launch(context):
     actions, sim = robot_actions(_robot(context))
+    if truthy(LaunchConfiguration("rviz").perform(context), "rviz"):
+        actions += rviz_actions()
     return actions + shutdown_when_all_exit([sim])
 
 

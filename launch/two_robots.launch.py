@@ -15,7 +15,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 
-from ssmr_launch.actions import Robot, robot_actions, shutdown_when_all_exit, truthy
+from ssmr_launch.actions import Robot, port, robot_actions, shutdown_when_all_exit, truthy
 
 ARGUMENTS = (
     ("config", "minitracker.yaml", "parameter file of all four nodes (see stabilize.launch.py)"),
@@ -24,6 +24,8 @@ ARGUMENTS = (
     ("duration", "0.0", "sim seconds to run, then the launch ends (0: until Ctrl-C)"),
     ("record", "", "directory for the two bags, record/robot1 and record/robot2 (empty: none)"),
     ("spacing", "1.0", "robot2's start and goal are this far beside robot1's, in +X (m)"),
+    ("foxglove", "0", "live views (Foxglove WebSocket protocol): robot1 on this port, robot2"
+     " on the next; 0: off"),
 )
 
 
@@ -38,7 +40,8 @@ def _launch(context):
                       duration=float(arg["duration"]),
                       record=f"{arg['record'].rstrip('/')}/{name}" if arg["record"] else "",
                       initial_pose=[k * dx, 1.0, 0.0], goal=[k * dx, 0.0, 0.0],
-                      base_frame=f"{name}/base_link", publish_clock=False)
+                      base_frame=f"{name}/base_link", publish_clock=False,
+                      foxglove=port(arg["foxglove"]) + k if port(arg["foxglove"]) else 0)
         more, sim = robot_actions(robot)
         actions += more
         sims.append(sim)

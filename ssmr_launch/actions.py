@@ -74,6 +74,7 @@ class Robot:
     publish_clock: bool | None = None  # None: the simulator's own default
     managed: bool = False  # the controller as a lifecycle node
     autostart: bool = False  # managed: configure and activate it at once (Nav2's autostart)
+    foxglove: int = 0  # the simulator's live view on this port (foxglove_port), 0 = off
 
     @property
     def ns(self) -> str:
@@ -131,6 +132,8 @@ def robot_actions(robot: Robot) -> tuple[list, object]:
         ctrl_params["base_frame"] = sim_params["base_frame"] = robot.base_frame
     if robot.publish_clock is not None:
         sim_params["publish_clock"] = robot.publish_clock
+    if robot.foxglove:
+        sim_params["foxglove_port"] = robot.foxglove
     env = {"PYTHONUNBUFFERED": "1"}  # the nodes' own lines appear as they are printed
     managing: list = []
     if robot.managed:
@@ -197,6 +200,30 @@ def _start_later(gate: _StartWhenReady):
     return OpaqueFunction(function=lambda _context: gate.start(
         f"the recorder did not subscribe to {', '.join(sorted(gate.waiting))} within"
         f" {RECORDER_WAIT:g} s: starting the simulator anyway"))
+
+
+def port(text: str, name: str = "foxglove") -> int:
+    """A TCP port from a launch argument: 0 (off) to 65535."""
+    value = int(text.strip() or "0")
+    if not 0 <= value <= 65535:
+        raise ValueError(f"{name}: a port is 0 (off) to 65535, got {text!r}")
+    return value
+
+
+def rviz_actions(config: str = "stabilize.rviz") -> list:
+    """rviz2 with the package's ``rviz/<config>`` where rviz2 is installed; else one line."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    from launch.actions import LogInfo
+    from launch_ros.actions import Node
+
+    try:
+        get_package_share_directory("rviz2")
+    except PackageNotFoundError:
+        return [LogInfo(msg="rviz:=true: rviz2 is not installed here (it comes with ROS"
+                        " desktop: apt install ros-jazzy-rviz2); going on without it")]
+    path = Path(get_package_share_directory(PACKAGE)) / "rviz" / config
+    return [Node(package="rviz2", executable="rviz2", arguments=["-d", str(path)],
+                 output="screen")]
 
 
 def shutdown_when_all_exit(sims: list) -> list:

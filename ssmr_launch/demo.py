@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ssmr_common.params import ParameterError
 from ssmr_common.procs import start_module, stop_group
+from ssmr_live.view import DEFAULT_PORT, PortInUse, app_url, check_port
 
 PACKAGE = "ssmr_stabilizer"
 
@@ -72,7 +73,7 @@ def _wait_graph(cond, timeout: float) -> bool:
 
 def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 10.0,
              real_time_factor: float = 1.0, record: bool = True, extra: list[str] = (),
-             record_args: list[str] = ()) -> dict:
+             record_args: list[str] = (), foxglove: int = 0) -> dict:
     """Run the nodes, record, and return the report of the bag (see module docstring)."""
     from ssmr_study.experiment import load_params
 
@@ -110,6 +111,7 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
                     f"lockstep:={'true' if lockstep else 'false'}", "-p",
                     f"real_time_factor:={real_time_factor}", "-p",
                     "wait_subscribers:=1",
+                    *(["-p", f"foxglove_port:={foxglove}"] if foxglove else []),
                     *(["-p", "wait_recorder:=ssmr_record"] if record else [])]
         t0 = time.monotonic()
         sim = _start("ssmr_sim.sim_node", sim_args, out / "sim.log", env)
@@ -159,6 +161,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--name", default=None, help="run name: output in runs/NAME")
     ap.add_argument("--out", type=Path, default=None, help="output directory (overrides --name)")
     ap.add_argument("--no-record", action="store_true", help="run without recording")
+    ap.add_argument("--foxglove", type=int, default=0, metavar="PORT",
+                    help="watch the run live: the simulator serves the Foxglove WebSocket"
+                         f" protocol on PORT (e.g. {DEFAULT_PORT}; open the URL it prints in"
+                         " the Foxglove app)")
     args, extra = ap.parse_known_args(argv)
     if extra and extra[0] == "--ros-args":
         extra = extra[1:]
@@ -171,9 +177,18 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / name
     if args.duration <= 0 or args.real_time_factor <= 0:
         ap.error("--duration and --real-time-factor must be > 0")
+    if not 0 <= args.foxglove <= 65535:
+        ap.error("--foxglove: a port is 1 to 65535 (0: off)")
+    if args.foxglove:
+        try:
+            check_port(args.foxglove)
+        except PortInUse as exc:
+            print(f"ssmr_demo: --foxglove: {exc}", file=sys.stderr)
+            return 2
+        print(f"ssmr_demo: live view: {app_url(args.foxglove)}", flush=True)
     try:
         rep = run_demo(params, out, args.lockstep, args.duration, args.real_time_factor,
-                       not args.no_record, extra)
+                       not args.no_record, extra, foxglove=args.foxglove)
     except (ParameterError, ValueError, FileExistsError, RuntimeError) as exc:
         print(f"ssmr_demo: {exc}", file=sys.stderr)
         return 2

@@ -51,8 +51,28 @@ FIELDS = {
 }
 
 
-class PortInUse(Exception):
+class PortInUse(ValueError):
     """The port is taken (by another view, or a foxglove_bridge)."""
+
+
+def app_url(port: int, host: str = "127.0.0.1") -> str:
+    """The Foxglove app's URL that opens the view on ``port`` (as the SDK's ``app_url``)."""
+    from urllib.parse import quote
+
+    return ("https://app.foxglove.dev?ds=foxglove-websocket&ds.url="
+            + quote(f"ws://{host}:{port}", safe=""))
+
+
+def check_port(port: int, host: str = "127.0.0.1") -> None:
+    """Raise :class:`PortInUse` when ``port`` cannot be bound now (before starting nodes)."""
+    import socket
+
+    with socket.socket() as s:
+        try:
+            s.bind((host, port))
+        except OSError:
+            raise PortInUse(f"port {port} is in use (another live view, or a"
+                            " foxglove_bridge?): choose another") from None
 
 
 def _schema(channel: str) -> dict:
@@ -79,7 +99,7 @@ class LiveView:
 
     def __init__(self, port: int, body: Body, *, odom_frame: str = "odom",
                  base_frame: str = "base_link", host: str = "127.0.0.1",
-                 name: str = "ssmr_stabilizer") -> None:
+                 name: str = "ssmr_stabilizer", listener=None) -> None:
         import foxglove
         import foxglove.messages
         from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
@@ -91,7 +111,8 @@ class LiveView:
         self.odom_frame, self.base_frame = odom_frame, base_frame
         self._ctx = ctx = foxglove.Context()  # ours alone (kept: the server needs it alive)
         try:
-            self.server = foxglove.start_server(name=name, host=host, port=port, context=ctx)
+            self.server = foxglove.start_server(name=name, host=host, port=port, context=ctx,
+                                                server_listener=listener)
         except RuntimeError as exc:
             if "in use" in str(exc):
                 raise PortInUse(f"port {port} is in use (another live view, or a"

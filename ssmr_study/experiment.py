@@ -175,18 +175,30 @@ def main(argv: list[str] | None = None) -> int:
                     help="rewrite the table at most every S seconds while runs finish (2)")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--no-plot", action="store_true", help="no plot.png")
+    ap.add_argument("--foxglove", type=int, default=0, metavar="PORT", help="then play the run"
+                    " on a live view (Foxglove WebSocket protocol) on PORT, e.g. 8766")
+    ap.add_argument("--playback-speed", type=float, default=1.0, metavar="X",
+                    help="with --foxglove: times real time (1)")
     args = ap.parse_args(argv)
-    if args.duration <= 0 or (args.control_rate is not None and args.control_rate <= 0):
-        print("ssmr_experiment: --duration and --control-rate must be > 0", file=sys.stderr)
+    if args.duration <= 0 or (args.control_rate is not None and args.control_rate <= 0) or \
+            args.playback_speed <= 0 or not 0 <= args.foxglove <= 65535:
+        print("ssmr_experiment: --duration, --control-rate and --playback-speed must be > 0,"
+              " --foxglove a port", file=sys.stderr)
         return 2
     try:
         overrides = _parse_set(args.set)
         base = BaseParams.load(args.params)
         if not (args.sweep or args.seeds or args.starts):
             ctrl, sim = base.build(overrides)
+            if args.foxglove:  # a port in use: said before the run, not after it
+                from ssmr_live.view import check_port
+                check_port(args.foxglove)
             res = simulate(ctrl, sim, args.duration, args.control_rate)
             write_outputs(res, args.out, plot=not args.no_plot)
             _print_run(args.out, res.metrics)
+            if args.foxglove:
+                from ssmr_live.playback import play
+                play(res, args.foxglove, args.playback_speed)
             return 0
         from . import sweep
 

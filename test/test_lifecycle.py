@@ -140,23 +140,28 @@ def test_configure_refuses_a_bad_parameter_with_the_reason(ros2):
     assert ros2.stop(ctrl) == 0
 
 
+def _commands(out: str) -> int:
+    """What the simulator's summary says it took from the controller."""
+    m = re.search(r"\[ssmr_sim\]: sim time .*? (\d+) commands", out)
+    assert m, out[-3000:]
+    return int(m.group(1))
+
+
 def test_launch_managed_autostart_brings_the_controller_to_active(ros2):
-    from geometry_msgs.msg import Twist
-
-    cap = Capture({"cmd_vel": Twist})
-    try:
-        launch = ros2.start("ros2 launch ssmr_stabilizer stabilize.launch.py managed:=true"
-                            " autostart:=true", "launch")
-        assert lifecycle_state(ros2) == "active" or ros2.wait_for(
-            lambda: lifecycle_state(ros2) == "active", 60), ros2.log(launch)
-        assert cap.wait_for(lambda: len(cap.msgs["cmd_vel"]) > 5, 60), ros2.log(launch)
-        assert ros2.stop(launch) == 0, ros2.log(launch)
-    finally:
-        cap.close()
+    r = ros2.run("ros2 launch ssmr_stabilizer stabilize.launch.py managed:=true"
+                 " autostart:=true duration:=3.0", timeout=180)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-3000:]
+    assert "Traceback" not in out and "has died" not in out, out[-3000:]
+    # configure, then activate, by the launch's lifecycle events; then it commands the run.
+    assert out.index("gamma=") < out.index("active: commanding"), out[-3000:]
+    assert _commands(out) >= 100  # of 151 odometry (3 s at 50 Hz; real time: the newest only)
 
 
-def test_launch_managed_without_autostart_waits_unconfigured(ros2):
-    launch = ros2.start("ros2 launch ssmr_stabilizer stabilize.launch.py managed:=true",
-                        "launch")
-    assert lifecycle_state(ros2) == "unconfigured", ros2.log(launch)
-    assert ros2.stop(launch) == 0, ros2.log(launch)
+def test_launch_managed_without_autostart_stays_unconfigured(ros2):
+    r = ros2.run("ros2 launch ssmr_stabilizer stabilize.launch.py managed:=true"
+                 " duration:=2.0", timeout=180)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-3000:]
+    assert "managed: unconfigured" in out and "active: commanding" not in out, out[-3000:]
+    assert _commands(out) == 0

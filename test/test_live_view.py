@@ -143,3 +143,32 @@ def test_a_port_in_use_is_one_line_and_exit_2(tmp_path, ros_env):
     assert code == 2, out
     lines = [ln for ln in out.splitlines() if ln.strip()]
     assert len(lines) == 1 and str(port) in lines[0] and "in use" in lines[0], out
+
+
+def test_ssmr_experiment_plays_the_run_on_the_live_view(tmp_path):
+    import numpy as np
+
+    port = _free_port()
+    out = tmp_path / "run"
+    p = start("ssmr_study.experiment", "--params", str(CONFIG), "--duration", "2.0",
+              "--out", str(out), "--no-plot", "--foxglove", str(port), "--playback-speed",
+              "20", env=None, log=tmp_path / "exp.log")
+    client = None
+    try:
+        client = Client(port, list(CHANNELS))
+        assert p.wait(300) == 0, (tmp_path / "exp.log").read_text()
+    finally:
+        if client is not None:
+            client.close()
+        stop(p)
+    log = (tmp_path / "exp.log").read_text()
+    assert f"ds.url=ws%3A%2F%2F127.0.0.1%3A{port}" in log, log
+    rows = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+    tfs = client.msgs["/ssmr/tf"]
+    assert len(tfs) == len(rows), log  # the whole run, from t = 0
+    for (t, tf), row in zip(tfs, rows):  # trajectory.csv has 9 significant digits
+        assert t == pytest.approx(row["t"] * 1e9, abs=10)
+        assert (tf.translation.x, tf.translation.y) == pytest.approx((row["X"], row["Y"]),
+                                                                     rel=1e-8, abs=1e-12)
+    assert client.msgs["/ssmr/gamma"][0][1]["gamma"] == 8.0
+    assert "goal" in {e.id for e in client.msgs["/ssmr/scene"][-1][1].entities}
