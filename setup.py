@@ -16,6 +16,9 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        # viewer layouts: Foxglove (the live view's channels) and RViz2 (the ROS topics)
+        ("share/" + package_name + "/foxglove", glob("foxglove/*.json")),
+        ("share/" + package_name + "/rviz", glob("rviz/*.rviz")),
     ],
     # ROS dependencies come from package.xml (rosdep) or the ros-jazzy-* wheels; pip must
     # not resolve them (PyPI's "launch" and friends are unrelated projects).
