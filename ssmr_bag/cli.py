@@ -325,22 +325,65 @@ def cmd_info(args) -> int:
     return 0
 
 
+#: Figures of the report that come from the commands, the controller's state, the
+#: parameters; every other one comes from the pose topic (odometry, or the ground truth).
+CMD_FIGURES = ("rest_mean_abs_vx", "rest_mean_abs_omega", "max_abs_vx_omega", "max_abs_vx",
+               "max_abs_omega", "control_rate")
+STATE_FIGURES = ("final_scaled_time",)
+PARAM_FIGURES = ("gamma", "position_bound")
+TRUTH = "ground_truth"  # the simulator's true state, beside odom
+
+
+def _figure_topics(metrics: dict, pose: str, topics: dict) -> dict[str, str | None]:
+    """Metric -> the topic (or 'parameters') it was computed from."""
+    def source(k: str):
+        if k in CMD_FIGURES:
+            return topics["cmd"]
+        if k in STATE_FIGURES:
+            return topics["controller_state"]
+        if k in PARAM_FIGURES:
+            return "parameters"
+        return pose
+    return {k: source(k) for k in metrics}
+
+
 def report(bag: str | Path, goal=None, params: list[str] | None = None,
            odom: str | None = None, cmd: str | None = None,
            stamps: str = "header") -> dict[str, Any]:
-    """The report of one bag (what ``ssmr_bag report --json`` prints). Raises CliError."""
+    """The report of one bag (what ``ssmr_bag report --json`` prints). Raises CliError.
+
+    Where the bag has ``ground_truth`` beside the odometry (the simulator's true state),
+    ``metrics`` judge the run on it (the path, the errors, the settle times of the robot
+    itself, not of its noisy estimate) and ``odometry_metrics`` keep the same figures from
+    the odometry; ``figure_topics`` says which topic each figure of ``metrics`` comes from.
+    """
     from ssmr_study.metrics import compute_metrics
 
     ctrl, sim = _params(params)
     with open_bag(bag) as reader:
         br = load_run(reader, odom, cmd, stamps)
+        odom_topic = br.topics["odom"]
+        truth_topic = odom_topic[: -len("odom")] + TRUTH if odom_topic.endswith("/odom") else None
+        has_truth = truth_topic is not None and any(
+            c.topic == truth_topic and c.msgtype == ODOM for c in reader.connections)
+        tr = load_run(reader, truth_topic, cmd, stamps) if has_truth else None
     g, source = _goal(br, goal, ctrl)
-    m = compute_metrics(br.run, g, epsilon=ctrl.epsilon, k2=ctrl.k2, gamma=ctrl.gamma, a=sim.a,
-                        b=sim.b, control_rate=br.control_rate)
-    return {"bag": str(bag), "stamps": stamps, "topics": br.topics, "goal": list(g),
-            "goal_source": source,
-            "epsilon": list(ctrl.epsilon), "k2": ctrl.k2, "a": sim.a, "b": sim.b,
-            "commands": int(len(br.run.cmd_t)), "metrics": m}
+
+    def metrics(run):
+        return compute_metrics(run, g, epsilon=ctrl.epsilon, k2=ctrl.k2, gamma=ctrl.gamma,
+                               a=sim.a, b=sim.b, control_rate=br.control_rate)
+    m_odom = metrics(br.run)
+    m = metrics(tr.run) if tr is not None else m_odom
+    pose = truth_topic if tr is not None else odom_topic
+    out = {"bag": str(bag), "stamps": stamps, "topics": br.topics, "goal": list(g),
+           "goal_source": source,
+           "epsilon": list(ctrl.epsilon), "k2": ctrl.k2, "a": sim.a, "b": sim.b,
+           "commands": int(len(br.run.cmd_t)), "metrics": m,
+           "ground_truth": truth_topic if tr is not None else None,
+           "metrics_from": pose, "figure_topics": _figure_topics(m, pose, br.topics)}
+    if tr is not None:
+        out["odometry_metrics"] = m_odom
+    return out
 
 
 def cmd_report(args) -> int:
@@ -354,13 +397,27 @@ def cmd_report(args) -> int:
         print(json.dumps(rep, indent=2))
         return 0
     m = rep["metrics"]
+    odo = rep.get("odometry_metrics")
     print(f"bag:   {rep['bag']} (times: {rep['stamps']} stamps)")
-    print("topics: " + ", ".join(f"{k} {v}" for k, v in rep["topics"].items() if v))
+    print("topics: " + ", ".join(f"{k} {v}" for k, v in rep["topics"].items() if v)
+          + (f", ground truth {rep['ground_truth']}" if rep["ground_truth"] else ""))
     print(f"goal:  ({', '.join(f'{x:g}' for x in rep['goal'])}) from {rep['goal_source']}")
+    if odo is not None:
+        print(f"judged on the ground truth ({rep['ground_truth']}); the odometry's figures"
+              f" beside them ({rep['topics']['odom']})")
     w = max(len(k) for k in m)
+    head = f"  {'':<{w}}  {'value':>10}"
+    if odo is not None:
+        head += f"  {'odometry':>10}"
+    print(head + "  from")
     for k, v in m.items():
-        print(f"  {k:<{w}}  {fmt(v)}")
-    print(f"  {'converged':<{w}}  {converged(m, rep['epsilon'][0])}")
+        line = f"  {k:<{w}}  {fmt(v):>10}"
+        if odo is not None:
+            line += f"  {fmt(odo[k]):>10}"
+        print(line + f"  {rep['figure_topics'][k] or '-'}")
+    print(f"  {'converged':<{w}}  {str(converged(m, rep['epsilon'][0])):>10}"
+          + (f"  {str(converged(odo, rep['epsilon'][0])):>10}" if odo is not None else "")
+          + f"  {rep['metrics_from']}")
     return 0
 
 
