@@ -63,5 +63,8 @@ def play(res, port: int, speed: float, scene_rate: float = 10.0,
             view.icr(ns, float(-v_y[i] / om[i]) if abs(om[i]) > 0.05 else float("nan"))
         print(f"ssmr_experiment: played {len(t)} samples at x{speed:g}", file=sys.stderr)
         return len(t)
+    except KeyboardInterrupt:  # Ctrl-C ends the playback, not the run (its outputs are written)
+        print("ssmr_experiment: playback stopped", file=sys.stderr)
+        return 0
     finally:
         view.close()

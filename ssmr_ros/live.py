@@ -43,6 +43,9 @@ class LiveFeed:
             self.view = LiveView(port, body, odom_frame=odom_frame, base_frame=base_frame)
         except PortInUse as exc:
             raise ParameterError("foxglove_port", str(exc)) from None
+        except ImportError:
+            raise ParameterError("foxglove_port", "the live view needs foxglove-sdk: pip install"
+                                 " foxglove-sdk==0.30.3 (requirements.txt)") from None
         self._node = node
         self._t = 0  # ns: sim time of the last pose, the time of what the controller says
         self._limits_asked = False

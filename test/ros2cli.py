@@ -42,7 +42,7 @@ ENV_VAR = "SSMR_ROS2CLI"
 RUNTIME = ("ros-jazzy-rclpy", "ros-jazzy-geometry-msgs", "ros-jazzy-nav-msgs",
            "ros-jazzy-std-srvs", "ros-jazzy-rosgraph-msgs", "ros-jazzy-diagnostic-msgs",
            "ros-jazzy-std-msgs", "ros-jazzy-visualization-msgs", "numpy", "matplotlib",
-           "PyYAML", "tqdm", "rosbags", "mcap", "mcap-ros2-support", "numba")
+           "PyYAML", "tqdm", "rosbags", "mcap", "mcap-ros2-support", "numba", "foxglove-sdk")
 #: Import names to check on a system install (where ROS packages are not pip distributions).
 SYSTEM_IMPORTS = {"numpy": "numpy", "yaml": "PyYAML", "rosbags": "rosbags==0.11.9",
                   "mcap": "mcap==1.6.0", "mcap_ros2": "mcap-ros2-support==0.6.0",
