@@ -522,6 +522,7 @@ class ManagedControllerNode(ControllerNode, LifecycleNode):
 def main(args: list[str] | None = None) -> int:
     stop = init_ros(args, "ssmr_controller", __doc__ or "", CONTROLLER_SPEC)
     node = None
+    executor = None
     code = 0
     try:
         argv = list(sys.argv if args is None else args)
@@ -551,6 +552,8 @@ def main(args: list[str] | None = None) -> int:
                   + ", ".join(f"{n} {k}" for k, n in node.sent.items())
                   + (f"; stopped by {stop.signal}" if stop else ""), flush=True)
             node.destroy_node()
+        if executor is not None:  # before the context goes, not in its __del__ at exit
+            executor.shutdown()
         rclpy.try_shutdown()
     return code
 

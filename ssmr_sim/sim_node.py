@@ -523,6 +523,7 @@ def _latency_text(lat: list[float]) -> str:
 def main(args: list[str] | None = None) -> int:
     stop = init_ros(args, "ssmr_sim", __doc__ or "", SIM_SPEC)
     node = None
+    executor = None
     code = 0
     try:
         node = SimNode()
@@ -561,6 +562,8 @@ def main(args: list[str] | None = None) -> int:
             if node.live is not None:
                 node.live.close()
             node.destroy_node()
+        if executor is not None:  # before the context goes, not in its __del__ at exit
+            executor.shutdown()
         rclpy.try_shutdown()
     return code
 

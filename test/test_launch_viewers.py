@@ -72,5 +72,6 @@ def test_launch_rviz_where_rviz2_is_missing_says_so_in_one_line(ros2):
                  " duration:=1.0", timeout=180)
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-3000:]
-    lines = [ln for ln in out.splitlines() if "rviz" in ln.lower()]
-    assert len(lines) == 1 and re.search(r"rviz2 is not installed here", lines[0]), lines
+    said = [ln for ln in out.splitlines() if re.search(r"rviz2 is not installed here", ln)]
+    assert len(said) == 1, out[-3000:]
+    assert "[rviz2" not in out and "Traceback" not in out, out[-3000:]
