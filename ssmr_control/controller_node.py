@@ -22,6 +22,9 @@ oscillator instead of integrating a negative or huge period. A goal farther than
 parameter file is checked against the first odometry, and if it is too far the controller
 commands one stop and nothing else (diagnostics ERROR) until a goal within reach is set.
 SIGINT or SIGTERM ends it in order, with a last stop on ``cmd_vel`` and exit code 0.
+
+With ``managed: true`` it is a lifecycle node (:class:`ManagedControllerNode`), commanding
+only once configured and activated (``ros2 lifecycle set``, or a lifecycle manager).
 """
 
 from __future__ import annotations

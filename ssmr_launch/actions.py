@@ -3,10 +3,10 @@
 One robot is ``ssmr_controller``, ``ssmr_sim`` and, with ``record``, ``ssmr_record``, in
 one namespace, from one parameter file. The order is that of ``ssmr_demo``: with a
 recorder, the simulator starts once the recorder has subscribed to the controller's
-``cmd_vel`` and ``controller_state`` (it says so on its output), and then waits for a
-reader of ``odom`` (``wait_subscribers``) and for the recorder node itself
-(``wait_recorder``: its subscriptions in the graph, matched), so the bag has the run from the
-first message; when the simulator ends (``duration``) the launch shuts down, which stops
+``cmd_vel`` and ``controller_state`` (it says so on its output), and then waits for two
+readers of ``odom`` (``wait_subscribers``: controller and recorder) and for the recorder node
+itself (``wait_recorder``: its subscriptions in the graph, matched), so the bag has the run
+from the first message even with a viewer subscribed first; when the simulator ends (``duration``) the launch shuts down, which stops
 the others with SIGINT (the recorder finalizes its bag).
 
 Imported by the launch files only: ``launch`` and ``launch_ros`` come with ROS (they are
@@ -119,7 +119,10 @@ def robot_actions(robot: Robot) -> tuple[list, object]:
     sim_time = {"use_sim_time": robot.use_sim_time}
     ctrl_params: dict = {"lockstep": robot.lockstep, **sim_time}
     sim_params: dict = {"lockstep": robot.lockstep, "duration": robot.duration,
-                        "wait_subscribers": 0 if robot.managed and not robot.autostart else 1}
+                        # readers of odom: the controller (unless it waits to be managed),
+                        # and the recorder
+                        "wait_subscribers": (0 if robot.managed and not robot.autostart else 1)
+                        + (1 if robot.record else 0)}
     if robot.record:  # the recorder itself, not any reader (a viewer) of odom
         sim_params["wait_recorder"] = "ssmr_record"
     if robot.lockstep:

@@ -110,7 +110,7 @@ def run_demo(params: Path, out: Path, lockstep: bool = True, duration: float = 1
         sim_args = [*ros, "-p", f"duration:={duration}", "-p",
                     f"lockstep:={'true' if lockstep else 'false'}", "-p",
                     f"real_time_factor:={real_time_factor}", "-p",
-                    "wait_subscribers:=1",
+                    f"wait_subscribers:={2 if record else 1}",
                     *(["-p", f"foxglove_port:={foxglove}"] if foxglove else []),
                     *(["-p", "wait_recorder:=ssmr_record"] if record else [])]
         t0 = time.monotonic()
