@@ -6,8 +6,9 @@ recorder, the simulator starts once the recorder has subscribed to the controlle
 ``cmd_vel`` and ``controller_state`` (it says so on its output), and then waits for two
 readers of ``odom`` (``wait_subscribers``: controller and recorder) and for the recorder node
 itself (``wait_recorder``: its subscriptions in the graph, matched), so the bag has the run
-from the first message even with a viewer subscribed first; when the simulator ends (``duration``) the launch shuts down, which stops
-the others with SIGINT (the recorder finalizes its bag).
+from the first message even with a viewer subscribed first; when the simulator ends
+(``duration``) the launch shuts down, which stops the others with SIGINT (the recorder
+finalizes its bag).
 
 Imported by the launch files only: ``launch`` and ``launch_ros`` come with ROS (they are
 not the PyPI projects of those names), so they are imported inside the functions.
