@@ -156,14 +156,22 @@ def test_ssmr_experiment_plays_the_run_on_the_live_view(tmp_path):
     client = None
     try:
         client = Client(port, list(CHANNELS))
-        assert p.wait(300) == 0, (tmp_path / "exp.log").read_text()
+        # trajectory.csv is written before the playback starts (and says it waits)
+        assert client.wait_for(lambda: "waiting for a viewer" in
+                               (tmp_path / "exp.log").read_text(), 300), \
+            (tmp_path / "exp.log").read_text()
+        rows = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+        assert client.wait_for(lambda: len(client.msgs["/ssmr/tf"]) >= len(rows), 120), \
+            (tmp_path / "exp.log").read_text()
+        client.close()  # the viewer leaves: the playback ends
+        assert p.wait(60) == 0, (tmp_path / "exp.log").read_text()
     finally:
         if client is not None:
             client.close()
         stop(p)
     log = (tmp_path / "exp.log").read_text()
     assert f"ds.url=ws%3A%2F%2F127.0.0.1%3A{port}" in log, log
-    rows = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+    assert "Callback failed" not in log and "Traceback" not in log, log
     tfs = client.msgs["/ssmr/tf"]
     assert len(tfs) == len(rows), log  # the whole run, from t = 0
     for (t, tf), row in zip(tfs, rows):  # trajectory.csv has 9 significant digits
@@ -172,3 +180,25 @@ def test_ssmr_experiment_plays_the_run_on_the_live_view(tmp_path):
                                                                      rel=1e-8, abs=1e-12)
     assert client.msgs["/ssmr/gamma"][0][1]["gamma"] == 8.0
     assert "goal" in {e.id for e in client.msgs["/ssmr/scene"][-1][1].entities}
+
+
+@pytest.mark.parametrize("module,args", [
+    ("ssmr_launch.demo", ["--realtime", "--duration", "1"]),
+    ("ssmr_study.experiment", ["--params", str(CONFIG), "--duration", "0.5", "--no-plot"]),
+])
+def test_demo_and_experiment_refuse_a_port_in_use_before_running(tmp_path, module, args):
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        p = start(module, *args, "--out", str(tmp_path / "out"), "--foxglove", str(port),
+                  env=None, log=tmp_path / "log")
+        try:
+            code = p.wait(120)
+        finally:
+            stop(p)
+    out = (tmp_path / "log").read_text()
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert code == 2, out
+    assert len(lines) == 1 and f"port {port} is in use" in lines[0], out
+    assert not (tmp_path / "out" / "metrics.json").exists()  # refused before the run
