@@ -30,7 +30,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- rosbags and mcap (the recorder and ssmr_bag), and dask[distributed], pyarrow and optuna
+  <!-- foxglove-sdk (the live view, only when a foxglove port is given),
+       rosbags and mcap (the recorder and ssmr_bag), and dask[distributed], pyarrow and optuna
        (sweeps and ssmr_tune, imported only there) come from PyPI: pip install -r
        requirements.txt; we know of no rosdep keys for them at the pinned versions. -->
 
