@@ -91,7 +91,7 @@ class LiveFeed:
             self.view.set_goal(goal, bound if bound is not None else self.view.bound)
 
     def _on_state(self, msg: Float64MultiArray) -> None:
-        from ssmr_control.stabilizer import MODE_NAMES
+        from ssmr_control.law_types import MODE_NAMES  # plain data: the mode names
 
         if not self._limits_asked:
             self._ask_limits()

@@ -15,7 +15,8 @@ import struct
 import threading
 import time
 
-SUBPROTOCOL = "foxglove.sdk.v1"  # the SDK server also takes foxglove.websocket.v1? see below
+# What foxglove-sdk 0.30.3 serves (it answers "foxglove.websocket.v1" with HTTP 400).
+SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA = 0x01  # binary opcode of a message on a subscription
 
 

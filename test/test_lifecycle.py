@@ -49,8 +49,13 @@ def lifecycle_state(s: Session) -> str:
 
 
 def lifecycle_set(s: Session, transition: str) -> str:
-    r = s.run(f"ros2 lifecycle set {NODE} {transition}")
-    return r.stdout + r.stderr
+    """``ros2 lifecycle set``'s answer; asked again while the CLI has not discovered the node
+    yet ("Node not found": no transition was requested)."""
+    def ask():
+        r = s.run(f"ros2 lifecycle set {NODE} {transition}")
+        out = r.stdout + r.stderr
+        return "" if out.strip() == "Node not found" else out
+    return s.wait_for(ask, 60, poll=0.5) or "Node not found"
 
 
 def wait_for_node(s: Session) -> None:
