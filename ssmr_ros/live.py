@@ -1,10 +1,11 @@
 """The simulator's live view (``foxglove_port``): ROS messages in, :mod:`ssmr_live.view` out.
 
 The simulator knows the pose, the commands it takes and the ICR of its own plant; what the
-controller knows comes from its topics and parameters: the goal and the bound (46) from
-its goal markers on ``markers``, the mode from ``controller_state``, its diagnostics from
-``/diagnostics``, and Gamma, v_max and omega_max from its parameters (read when its first
-state arrives, and again on each of its ``/parameter_events``). Only subscriptions: the
+controller knows comes from its topics and parameters: the mode from ``controller_state``,
+its diagnostics from ``/diagnostics``, and Gamma, v_max, omega_max, the goal and the bound
+(46) from its parameters (read when its first state arrives, and again on each of its
+``/parameter_events``; the goal also from its goal markers on ``markers``, whichever
+comes first). Only subscriptions: the
 view publishes no ROS topic.
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterEvent
@@ -27,8 +29,10 @@ from ssmr_live.view import Body, LiveView, PortInUse
 
 from . import qos as ros_qos
 
+ASK_AGAIN = 1.0  # s (wall): ask the controller's parameters again while unanswered
 CONTROLLER = "ssmr_controller"  # the controller node, in the simulator's namespace
-LIMITS = ("gamma", "v_max", "omega_max")
+#: The controller's parameters the view shows: the limits, and the goal with the bound (46).
+LIMITS = ("gamma", "v_max", "omega_max", "goal", "epsilon", "k2")
 
 
 def _ns(t: float) -> int:
@@ -48,7 +52,8 @@ class LiveFeed:
                                  " foxglove-sdk==0.30.3 (requirements.txt)") from None
         self._node = node
         self._t = 0  # ns: sim time of the last pose, the time of what the controller says
-        self._limits_asked = False
+        self._asked = -math.inf  # monotonic s of the last request for the parameters
+        self._answered = False
         ns = node.get_namespace().rstrip("/")
         self._controller = f"{ns}/{CONTROLLER}"
         self._params = AsyncParameterClient(node, self._controller)
@@ -93,8 +98,8 @@ class LiveFeed:
     def _on_state(self, msg: Float64MultiArray) -> None:
         from ssmr_control.law_types import MODE_NAMES  # plain data: the mode names
 
-        if not self._limits_asked:
-            self._ask_limits()
+        if not self._answered and time.monotonic() - self._asked > ASK_AGAIN:
+            self._ask_limits()  # first state; or the request went out before it was heard
         names = msg.layout.dim[0].label.split(",") if msg.layout.dim else []
         if "mode" in names and names.index("mode") < len(msg.data):
             mode = int(msg.data[names.index("mode")])
@@ -113,7 +118,7 @@ class LiveFeed:
             self._ask_limits()
 
     def _ask_limits(self) -> None:
-        self._limits_asked = True
+        self._asked = time.monotonic()
         future = self._params.get_parameters(list(LIMITS))
         future.add_done_callback(self._got_limits)
 
@@ -121,6 +126,15 @@ class LiveFeed:
         res = future.result()
         if res is None or len(res.values) != len(LIMITS):
             return
-        values = [parameter_value_to_python(v) for v in res.values]
-        if all(isinstance(v, float) for v in values):
-            self.view.set_limits(*values)
+        from ssmr_control.params import position_bound
+
+        try:
+            v = dict(zip(LIMITS, (parameter_value_to_python(x) for x in res.values)))
+            self.view.set_limits(float(v["gamma"]), float(v["v_max"]), float(v["omega_max"]))
+            goal = [float(x) for x in v["goal"]]
+            bound = position_bound([float(x) for x in v["epsilon"]], float(v["k2"]))
+        except (TypeError, ValueError, KeyError):  # not (yet) the controller's values
+            return
+        self._answered = True
+        if len(goal) == 3:
+            self.view.set_goal(tuple(goal), bound)
