@@ -19,6 +19,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <!-- the managed controller: rclpy.lifecycle -->
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- /tf of the simulator; imported optionally (not on PyPI, so not in the venv) -->
   <exec_depend>tf2_msgs</exec_depend>
   <!-- the launch files -->
@@ -28,7 +30,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- rosbags and mcap (the recorder and ssmr_bag), and dask[distributed], pyarrow and optuna
+  <!-- foxglove-sdk (the live view, only when a foxglove port is given),
+       rosbags and mcap (the recorder and ssmr_bag), and dask[distributed], pyarrow and optuna
        (sweeps and ssmr_tune, imported only there) come from PyPI: pip install -r
        requirements.txt; we know of no rosdep keys for them at the pinned versions. -->
 

@@ -10,12 +10,15 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=["ssmr_common", "ssmr_ros", "ssmr_control", "ssmr_sim", "ssmr_study", "ssmr_bag",
-              "ssmr_launch"],
+              "ssmr_launch", "ssmr_live"],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        # viewer layouts: Foxglove (the live view's channels) and RViz2 (the ROS topics)
+        ("share/" + package_name + "/foxglove", glob("foxglove/*.json")),
+        ("share/" + package_name + "/rviz", glob("rviz/*.rviz")),
     ],
     # ROS dependencies come from package.xml (rosdep) or the ros-jazzy-* wheels; pip must
     # not resolve them (PyPI's "launch" and friends are unrelated projects).
