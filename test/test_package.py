@@ -121,13 +121,15 @@ def test_colcon_test_runs_the_suite(colcon_ws):
 #: cores at the bottom, the rclpy shell beside them, the tools on top).
 LAYERS = {
     "ssmr_common": set(),
-    "ssmr_ros": {"ssmr_common"},
+    "ssmr_live": {"ssmr_common"},  # the live view's messages, no ROS
+    # the shell; its live feed also names the controller's modes and position bound
+    "ssmr_ros": {"ssmr_common", "ssmr_live", "ssmr_control"},
     "ssmr_control": {"ssmr_common"},
     "ssmr_sim": {"ssmr_common"},
-    "ssmr_study": {"ssmr_common", "ssmr_control", "ssmr_sim"},
+    "ssmr_study": {"ssmr_common", "ssmr_control", "ssmr_sim", "ssmr_live"},
     "ssmr_bag": {"ssmr_common", "ssmr_ros", "ssmr_control", "ssmr_sim", "ssmr_study"},
     "ssmr_launch": {"ssmr_common", "ssmr_ros", "ssmr_control", "ssmr_sim", "ssmr_study",
-                    "ssmr_bag"},
+                    "ssmr_bag", "ssmr_live"},
 }
 #: The nodes: the only modules of a core package that may import ROS and the shell.
 SHELLS = {"ssmr_control/controller_node.py", "ssmr_sim/sim_node.py"}
@@ -168,7 +170,7 @@ def test_packages_import_only_the_layers_below_them_and_the_cores_no_ros():
     for name, path in _modules().items():
         pkg = name.split(".")[0]
         rel = f"{pkg}/{path.name}"
-        allowed = LAYERS[pkg] | {pkg} | ({"ssmr_ros"} if rel in SHELLS else set())
+        allowed = LAYERS[pkg] | {pkg} | ({"ssmr_ros", "ssmr_live"} if rel in SHELLS else set())
         for imp in _imports(path):
             top = imp.split(".")[0]
             if top in LAYERS:
