@@ -30,7 +30,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 CONFIG = str(ROOT / "config" / "minitracker.yaml")
 RATE = 50.0
 STALL, EVERY = 0.5, 2.0  # s
@@ -166,6 +165,20 @@ def one_run(publisher: str, stall: str, seconds: float, domain: int, tmp: Path) 
     return out
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    for stall, v in data["simulator_before_to_now"].items():
+        rows.append((f"oldest command the simulator acts on, {stall} stall (ms)",
+                     f"{v['now_ms']:.1f}", f"before: {v['before_ms']:.1f} ms"
+                     f" ({v['ratio']:.2f}x); lifespan {data['sim_now_lifespan_ms']:g} ms"))
+    for key, r in data["runs"].items():
+        rows.append((f"oldest command a depth-10 driver acts on, {key} (ms)",
+                     f"{r['depth10']['oldest_ms']:.1f}", "the reader's depth decides"))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
@@ -217,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         for s, v in res["simulator_before_to_now"].items()))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
+        res["headlines"] = headlines(res)
         args.json.write_text(json.dumps(res, indent=2) + "\n")
     return 0
 

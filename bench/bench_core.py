@@ -48,7 +48,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from ssmr_common import jit  # noqa: E402
 from ssmr_control.params import ControllerParams  # noqa: E402
@@ -549,6 +548,52 @@ def spin(target: str, ctrl, sim, duration: float, seconds: float) -> None:
         work()
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    c = data["controller"]
+    rows.append(("controller step, continuous (us CPU)",
+                 f"{c['continuous_us']['cpu_median']:.2f}",
+                 f"numpy baseline {c['numpy_baseline_us']['cpu_median']:.1f} us: "
+                 f"{c['speedup_vs_numpy']:.1f}x faster (target >= 5x, < 10 us)"))
+    for k, label in (("sampled_2khz", "2 kHz"), ("sampled_50hz", "50 Hz")):
+        s = c[k]
+        rows.append((f"controller step, sampled, {label} (us CPU)",
+                     f"{s['us']['cpu_median']:.2f}",
+                     f"p50 {s['per_sample_us']['p50']:.1f}, p99 "
+                     f"{s['per_sample_us']['p99']:.1f} us; {s['ratio_to_continuous']:.1f}x "
+                     "continuous"))
+    for k, e in data["plant"].items():
+        if isinstance(e, dict) and "steps_per_s" in e:
+            rows.append((f"plant step {k} (steps/s)", f"{e['steps_per_s']:.0f}",
+                         f"{e['ratio_to_coulomb_exact']:.2f}x the time of coulomb_exact"))
+    for k, e in data["closed_loop"].items():
+        if isinstance(e, dict) and "realtime_multiple" in e:
+            target = {"paper_gamma8_continuous": " (target >= 2000x)",
+                      "minitracker_20s": " (target >= 1000x)"}.get(k, "")
+            rows.append((f"closed loop {k}, compiled (x real time)",
+                         f"{e['realtime_multiple']:.0f}",
+                         f"{1e3 * e['compiled_s']['cpu_median']:.2f} ms CPU; plain Python "
+                         f"{e['plain_realtime_multiple']:.1f}x: {e['speedup']:.1f}x faster,"
+                         f" identical rows {e['bit_identical']}" + target))
+    cm = data.get("compiled", {})
+    for k, e in cm.get("plant", {}).items():
+        rows.append((f"plant step {k}, numba (steps/s)", f"{e['steps_per_s']:.0f}",
+                     f"{e['speedup']:.1f}x the plain-Python plant"))
+    for k, e in cm.get("open_loop", {}).items():
+        rows.append((f"driver + plant {k}, numba (x real time)",
+                     f"{e['compiled_realtime_multiple']:.0f}",
+                     f"{e['speedup']:.1f}x the classes ({e['plain_realtime_multiple']:.0f}x)"))
+    if "compile" in cm:
+        c = cm["compile"]
+        rows.append(("numba start-up: empty cache / cached (CPU s)",
+                     f"{c['cold']['start_cpu_s']:.2f} / {c['warm']['start_cpu_s']:.2f}",
+                     f"import numba + ssmr_sim.batch + first run_driver; pure Python "
+                     f"{c['pure_python']['start_cpu_s']:.2f}"))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7, help="passes per figure; medians (7)")
@@ -592,6 +637,7 @@ def main(argv: list[str] | None = None) -> int:
     show(res)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
+        res["headlines"] = headlines(res)
         args.json.write_text(json.dumps(res, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0

@@ -35,7 +35,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 from ssmr_common.procs import start_process, stop_group  # noqa: E402
 
 CONFIG = str(ROOT / "config" / "paper_gamma8.yaml")
@@ -256,6 +255,25 @@ def growth(series: list[tuple[float, int, int]]) -> dict | None:
             "kb_per_10k_steps_second_half": rate(mid, last)}
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    for scen in ("baseline", "ours") if "baseline" in data else ():
+        for p, e in data[scen]["processes"].items():
+            rows.append((f"peak RSS {p} ({scen}) (MB)", f"{e['peak_rss_kb'] / 1024:.1f}",
+                         f"{data['ratios_to_bare_echo_peak'][f'{scen}:{p}']:.2f}x bare echo"))
+    for p, e in (data.get("long") or {}).get("processes", {}).items():
+        g = e.get("growth")
+        if g:
+            half = g.get("kb_per_10k_steps_second_half")
+            rows.append((f"RSS growth {p}, longer run (kB / 10k steps)",
+                         f"{g['kb_per_10k_steps']:+.0f}",
+                         f"{g['start_rss_kb'] / 1024:.1f} -> {g['end_rss_kb'] / 1024:.1f} MB"
+                         + (f"; second half {half:+.0f}" if half is not None else "")))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0,
@@ -298,6 +316,7 @@ def main(argv: list[str] | None = None) -> int:
     show(res)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
+        res["headlines"] = headlines(res)
         args.json.write_text(json.dumps(res, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0

@@ -39,7 +39,6 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from ssmr_control.params import ControllerParams  # noqa: E402
 from ssmr_study import peers  # noqa: E402
@@ -175,6 +174,20 @@ def med(rows: list[dict], key: str) -> float | None:
     return statistics.median(vals) if vals else None
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    for cond, v in data["verdicts"].items():
+        every = min(k for name_, k in v.items() if name_ not in ("runs",
+                    "turn-drive-turn recovers"))
+        rows.append((f"stabilizer vs turn-drive-turn, {cond}: runs meeting every criterion",
+                     f"{every}/{v['runs']}",
+                     "turn-drive-turn recovers from a push: "
+                     f"{v.get('turn-drive-turn recovers', '-')}"))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=8)
@@ -294,12 +307,13 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({
+        out = {
             "command": "bench/bench_peers.py " + " ".join(argv if argv is not None
                                                          else sys.argv[1:]),
             "seeds": args.seeds, "wall_s": wall, "starts": STARTS, "judge": JUDGE,
-            "verdicts": verdicts, "failures": failures, "ablation": ablation, "runs": rows},
-            indent=1) + "\n")
+            "verdicts": verdicts, "failures": failures, "ablation": ablation, "runs": rows}
+        out["headlines"] = headlines(out)
+        args.json.write_text(json.dumps(out, indent=1) + "\n")
     return 0
 
 

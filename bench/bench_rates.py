@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from ssmr_study.experiment import load_params, simulate  # noqa: E402
 from ssmr_study.metrics import converged, fmt  # noqa: E402

@@ -26,7 +26,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 SUMMARY = re.compile(r"(\d+) odometry, (\d+) commands, \d+ lock-step timeouts, (\d+) overruns")
 
@@ -73,6 +72,24 @@ def unrecorded(rate: float, seconds: float, out: Path) -> dict:
     return {"rate_hz": rate, **_sim_summary(out / "sim.log")}
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    for key, label in (("shipped", "minitracker.yaml 50 Hz"),
+                       ("baseline_paper_2khz", "paper_gamma8.yaml 2 kHz")):
+        r = data[key]
+        rows.append((f"real time {label}: overruns / answered",
+                     f"{100 * r['overrun_fraction']:.1f} % / {100 * r['answered_fraction']:.1f} %",
+                     f"bag {r['bag_odometry']} of {r['odometry']} odometry from stamp"
+                     f" {r['bag_first_stamp_s']:g} s; converged {r['converged']}"))
+    for r in data["sweep"]:
+        rows.append((f"real time at {r['rate_hz']:g} Hz: overruns / answered",
+                     f"{100 * r['overrun_fraction']:.1f} % / {100 * r['answered_fraction']:.1f} %",
+                     f"warning above {data['realtime_max_rate_warning_hz']:g} Hz"))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rates", type=float, nargs="+", default=[100, 250, 500, 1000, 2000])
@@ -115,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
               f" {100 * r['answered_fraction']:8.1f}%")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
+        res["headlines"] = headlines(res)
         args.json.write_text(json.dumps(res, indent=2) + "\n")
     return 0
 

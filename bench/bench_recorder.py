@@ -173,6 +173,31 @@ def show(res: dict) -> None:
         print(line, flush=True)
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    m = data["main"]
+    for topic, e in m["topics"].items():
+        extra = (f"; bare subscriber received {e['baseline_received']}"
+                 if "baseline_received" in e else "")
+        rows.append((f"recorder {topic} at {m['rate_hz']:g} Hz, lost", f"{e['lost']}",
+                     f"of {e['published']} published{extra}"))
+    rows.append(("recorder CPU (s)", f"{m['recorder_cpu_s']:.1f}",
+                 f"bare subscriber {m['baseline_cpu_s']:.1f} s" if "baseline_cpu_s" in m
+                 else f"{m['duration_s']:g} s of publishing"))
+    best = data.get("highest_lossless_rate_hz")
+    if best:
+        tried = ", ".join(f"{r['rate_hz']:g} (reached {r['published_rate_hz']:.0f})"
+                          for r in data["search"])
+        bare = best.get("bare_subscriber", {}).get("/odom")
+        rows.append(("recorder, highest lossless odom rate (Hz)",
+                     f"{best['ssmr_record']['/odom'] or 0:g}",
+                     (f"bare subscriber {bare or 0:g} Hz; " if "bare_subscriber" in best
+                      else "") + f"tried {tried} Hz, Odometry + Twist each"))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="seconds of publishing (60)")
@@ -229,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     results["zero_loss"] = ok
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
+        results["headlines"] = headlines(results)
         args.json.write_text(json.dumps(results, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0 if ok else 1

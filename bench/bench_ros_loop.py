@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 from ssmr_common.procs import start_process, stop_group  # noqa: E402
 
 CONFIG = str(ROOT / "config" / "paper_gamma8.yaml")
@@ -111,6 +110,28 @@ def lockstep_bare(domain: int, tmp: Path, count: int = 20000) -> dict:
     return {"exchanges_per_s": rate}
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    rt = data.get("realtime", {})
+    if rt:
+        o, b = rt["ssmr_controller"], rt["bare_echo"]
+        rows.append((f"odom -> cmd latency p50 at {rt['rate_hz']:g} Hz (ms)",
+                     f"{o['latency_ms_p50']:.3f}",
+                     f"bare echo {b['latency_ms_p50']:.3f} ms: {rt['p50_ratio']:.2f}x "
+                     "(target <= 1.2)"))
+        rows.append(("odom -> cmd latency p99 (ms)", f"{o['latency_ms_p99']:.3f}",
+                     f"bare echo {b['latency_ms_p99']:.3f} ms"))
+    ls = data.get("lockstep", {})
+    if ls:
+        rows.append(("lock-step exchanges/s, ssmr nodes",
+                     f"{ls['ssmr_nodes']['exchanges_per_s']:.0f}",
+                     f"bare ping-pong {ls['bare_pingpong']['exchanges_per_s']:.0f}: "
+                     f"{ls['ratio']:.2f}x (target <= 1.5)"))
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=1000.0, help="odometry rate, real time (Hz)")
@@ -147,6 +168,7 @@ def main() -> int:
               f" {o['sim_seconds_per_wall_second']:.3f} sim s per wall s")
         print(f"  ratio bare / ours: {res['lockstep']['ratio']:.2f} (target <= 1.5)")
     if args.json:
+        res["headlines"] = headlines(res)
         args.json.write_text(json.dumps(res, indent=2) + "\n")
     return 0
 

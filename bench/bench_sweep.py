@@ -41,8 +41,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_core import machine  # noqa: E402
 
@@ -171,6 +169,31 @@ def tuner(cluster: Cluster, trials: int, runs_per_trial: int, duration: float,
             "sampler_ms_per_trial": 1e3 * inst.wall_s / trials}
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    base = data["serial"]["runs_per_s"]
+    for k, label in (("1", "1 worker"), ("2", "2 workers"), ("2_batch1", "2 workers, 1 run/task")):
+        d = data["dask"][k]
+        rows.append((f"sweep on Dask, {label} (runs/s)", f"{d['runs_per_s']:.1f}",
+                     f"serial in-process {base:.1f} runs/s: {d['ratio_to_serial']:.2f}x"
+                     f" (batch {d['batch']}; {d['cores_used']:.2f} cores used, CPU per run"
+                     f" {d['cpu_ratio_to_serial']:.2f}x serial)"))
+    rows.append(("sweep scaling, 2 vs 1 worker", f"{data['scaling_2_vs_1']:.2f}x",
+                 f"cluster start {data['dask']['2']['cluster_start_s']:.1f} s, once"))
+    o = data["overhead"]
+    rows.append(("Dask overhead per task (ms)", f"{o['ms_per_task_throughput']:.2f}",
+                 f"{100 * o['fraction_of_one_run']:.1f} % of a {data['config']['duration_s']:g}"
+                 f" s run; round trip {o['round_trip_ms_p50']:.1f} ms"))
+    t = data["tune"]
+    rows.append(("tuner (trials/s)", f"{t['trials_per_s']:.2f}",
+                 f"{t['runs_per_trial']} runs/trial; serial {t['serial_trials_per_s']:.2f}:"
+                 f" {t['ratio_to_serial']:.2f}x; sampler {t['sampler_ms_per_trial']:.1f}"
+                 " ms/trial"))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=64, help="grid points of the sweep (64)")
@@ -224,6 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     show(res)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
+        res["headlines"] = headlines(res)
         args.json.write_text(json.dumps(res, indent=2) + "\n")
     return 0
 

@@ -32,6 +32,20 @@ def rss_kb(pid: int) -> int:
     return 0
 
 
+def headlines(data: dict) -> list[tuple[str, str, str]]:
+    """The summary rows of this benchmark's JSON: [figure, value, baseline or target]
+    (bench/run_all.py prints them)."""
+    rows: list[tuple[str, str, str]] = []
+    rows.append(("soak steps/s, first -> last tenth",
+                 f"{data['steps_per_s_first_tenth'] or 0:.0f} -> "
+                 f"{data['steps_per_s_last_tenth'] or 0:.0f}",
+                 f"{data['sim_seconds']:g} sim s at {data['rate_hz']:g} Hz"))
+    s, e = data.get("rss_kb_start") or {}, data.get("rss_kb_end") or {}
+    for p in s:
+        rows.append((f"soak RSS {p} (MB)", f"{s[p] / 1024:.1f} -> {e[p] / 1024:.1f}", ""))
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
@@ -112,6 +126,7 @@ def main() -> int:
     }
     print(json.dumps(res, indent=2))
     if args.json:
+        res["headlines"] = headlines(res)
         args.json.write_text(json.dumps({**res, "samples": samples}, indent=2) + "\n")
     # Every odometry reached the controller; every one but the last (published as the run
     # ends) was answered.
