@@ -43,11 +43,23 @@ KEEP_CACHES = 8  # key directories kept under the cache root
 _numba: Any = None  # the numba module once imported and active
 _reason: str | None = None  # why the pure-Python path is active (None: not decided yet)
 _REGISTERED = "__ssmr_registered__"  # set on a function once numba knows it
+_INLINE = "__ssmr_inline__"  # jitable(inline=True)
 
 
-def jitable(fn: F) -> F:
-    """Mark ``fn`` as a core function numba may compile; returns ``fn`` itself."""
+def jitable(fn: F | None = None, *, inline: bool = False) -> Any:
+    """Mark ``fn`` as a core function numba may compile; returns ``fn`` itself.
+
+    ``@jitable(inline=True)``: compiled code gets the function's body in place of a call
+    (numba's ``inline='always'``, at its IR level). For the few functions that take and
+    return large NamedTuples once per step (``law_compute``, ``plant_step``): a call passes
+    every field as an argument, which costs more than their arithmetic (issue 20: the paper
+    loop at 47 % of C's speed with calls, 80 % inlined). Compiling them takes longer.
+    """
+    if fn is None:
+        return lambda f: jitable(f, inline=inline)
     setattr(fn, _MARK, True)
+    if inline:
+        setattr(fn, _INLINE, True)
     REGISTRY[f"{fn.__module__}.{fn.__qualname__}"] = fn
     if _numba is not None:  # marked after numba became active: register at once
         _register(fn)
@@ -56,7 +68,10 @@ def jitable(fn: F) -> F:
 
 def _register(fn: Callable[..., Any]) -> None:
     if not getattr(fn, _REGISTERED, False):  # once per function object (a reload makes new ones)
-        _numba.extending.register_jitable(fn)
+        if getattr(fn, _INLINE, False):
+            _numba.extending.register_jitable(inline="always")(fn)
+        else:
+            _numba.extending.register_jitable(fn)
         setattr(fn, _REGISTERED, True)
 
 
@@ -75,6 +90,11 @@ def _activate() -> Any:
         _reason = f"numba not importable: {type(exc).__name__}: {exc}"
         return None
     _numba = numba
+    import warnings
+
+    # numba's own pedantic check of the IR after inlining (jitable(inline=True)) warns about
+    # variables it renamed; the results are checked bit for bit against the interpreter.
+    warnings.filterwarnings("ignore", category=numba.core.errors.NumbaIRAssumptionWarning)
     for fn in list(REGISTRY.values()):
         _register(fn)
     return _numba
@@ -83,6 +103,12 @@ def _activate() -> Any:
 def enabled() -> bool:
     """True when :func:`compile_fast` compiles with numba (imports numba to find out)."""
     return _activate() is not None
+
+
+def active() -> bool:
+    """True when numba is already imported and active here (never imports it): callers that
+    gain from compiling only once numba's start-up is paid anyway."""
+    return _numba is not None
 
 
 def describe() -> str:
@@ -204,26 +230,28 @@ def _prune(root: Path, keep: Path) -> None:
         shutil.rmtree(d, ignore_errors=True)
 
 
-def compile_fast(fn: F) -> F:
-    """``numba.njit(cache=True)(fn)`` with its own cache key; ``fn`` itself for pure Python."""
+def compile_fast(fn: F, **options: Any) -> F:
+    """``numba.njit(cache=True, **options)(fn)`` with its own cache key; ``fn`` itself for
+    pure Python. ``options``: numba's, e.g. ``error_model="numpy"`` (a division by zero
+    gives inf or nan as IEEE 754 says instead of raising: no test before each division)."""
     nb = _activate()
     if nb is None:
         return fn
     where = cache_dir(fn)
     if where is None:
-        return nb.njit(cache=False)(fn)
+        return nb.njit(cache=False, **options)(fn)
     try:
         where.mkdir(parents=True, exist_ok=True)
         os.utime(where)  # most recently used: kept by _prune
     except OSError:
-        return nb.njit(cache=False)(fn)
+        return nb.njit(cache=False, **options)(fn)
     _prune(where.parent, where)
     # numba fixes a function's cache directory when caching is enabled (at decoration).
     old = nb.config.CACHE_DIR
     nb.config.CACHE_DIR = str(where)
     try:
-        return nb.njit(cache=True)(fn)
+        return nb.njit(cache=True, **options)(fn)
     except RuntimeError:  # numba cannot cache it (no source file: python -c, a notebook)
-        return nb.njit(cache=False)(fn)
+        return nb.njit(cache=False, **options)(fn)
     finally:
         nb.config.CACHE_DIR = old

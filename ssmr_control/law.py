@@ -191,7 +191,7 @@ def kappa_of(c: LawConsts, v_x: float, omega: float) -> tuple[float, float]:
 
 
 # -- one sample ------------------------------------------------------------------------------
-@jitable
+@jitable(inline=True)  # once per step, large NamedTuples: see ssmr_common.jit
 def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
                 period: float) -> tuple[LawState, Command]:
     """The command for the pose ``(X, Y, theta)`` (odom frame) at state ``s``; ``prev`` is the
@@ -242,7 +242,7 @@ def _hold(s: LawState, prev: Command) -> tuple[LawState, Command]:
     return held, cmd
 
 
-@jitable
+@jitable(inline=True)  # once per step, large NamedTuples: see ssmr_common.jit
 def _law(c: LawConsts, s: LawState, X: float, Y: float, theta: float,
          period: float) -> tuple[LawState, Command]:
     """(21)-(33), (44), (47)-(52) at state ``s``, toward the state's goal."""

@@ -25,7 +25,6 @@ The same pieces make a full closed loop: see :func:`run_driver_py` for the calls
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -52,7 +51,7 @@ from .driver import (
     plant_step,
     queue_capacity,
 )
-from .params import SimParams
+from .params import SIM_SPEC, SimParams
 from .plant import PlantConsts, PlantVec
 
 #: The columns of :func:`run_driver`'s rows: time, ground truth, the odometry message, the
@@ -79,9 +78,9 @@ def driver_setup(sim: SimParams, messages: int, odom_rate: float | None = None, 
     """Constants, initial states, buffers and the noise draws of ``messages`` odometry
     messages for a run of ``sim`` (``odom_rate`` overrides its rate, as in ``simulate``);
     the buffers as numpy arrays (for compiled code) or, ``lists``, Python lists."""
-    if odom_rate is not None:
-        sim = replace(sim, odom_rate=float(odom_rate))
-    dc = driver_consts(sim)
+    if odom_rate is not None:  # checked as replace(sim, odom_rate=...) would, alone
+        odom_rate = SIM_SPEC["odom_rate"].check(float(odom_rate))
+    dc = driver_consts(sim, odom_rate)
     plant = make_plant(sim)
     ps = PlantVec(*(float(x) for x in plant.vec()))  # one signature for numba: all floats
     queue = [0.0] * (QUEUE_STRIDE * queue_capacity(dc))

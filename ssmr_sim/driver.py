@@ -127,11 +127,14 @@ class DriverVec(NamedTuple):
     h_count: int
 
 
-def driver_consts(params: SimParams) -> DriverConsts:
-    """The :class:`DriverConsts` of a validated :class:`SimParams`."""
+def driver_consts(params: SimParams, odom_rate: float | None = None) -> DriverConsts:
+    """The :class:`DriverConsts` of a validated :class:`SimParams`; ``odom_rate`` (> 0)
+    in place of its own (what ``replace(params, odom_rate=...)`` gives, without validating
+    every field again)."""
     c = params
-    odom_period = 1.0 / c.odom_rate
-    substeps = max(1, round(c.step_rate / c.odom_rate))
+    rate = c.odom_rate if odom_rate is None else float(odom_rate)
+    odom_period = 1.0 / rate
+    substeps = max(1, round(c.step_rate / rate))
     dt = odom_period / substeps
     limited = any((c.linear_max_velocity, c.linear_max_acceleration, c.angular_max_velocity,
                    c.angular_max_acceleration))
@@ -177,7 +180,7 @@ def make_plant(params: SimParams) -> KinematicPlant | DynamicPlant:
     return plant
 
 
-@jitable
+@jitable(inline=True)  # once per step, large NamedTuples: see ssmr_common.jit
 def plant_step(pc: PlantConsts, ps: PlantVec, v_x: float, omega: float, dt: float) -> PlantVec:
     """One step of either plant (``pc.model``) with ``(v_x, omega)`` held over ``dt``."""
     if pc.model == MODEL_DYNAMIC:

@@ -159,7 +159,7 @@ def pose_increment(theta: float, v_x: float, omega: float, seg: Segment) -> comp
     return complex(dx, dy)
 
 
-@jitable
+@jitable(inline=True)  # once per step, large NamedTuples: see ssmr_common.jit
 def kinematic_step(pc: PlantConsts, X: float, Y: float, theta: float, v_y: float,
                    v_x: float, omega: float, dt: float) -> tuple[float, float, float, float]:
     """(19), (12) over ``dt`` with ``(v_x, omega)`` held: the new ``(X, Y, theta, v_y)``.

@@ -147,7 +147,9 @@ def run_law(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | N
     compiled loop (interpreted when numba is off): the rows of :func:`run`, as an array."""
     fn = _compiled.get("run_law")
     if fn is None:
-        fn = _compiled["run_law"] = jit.compile_fast(run_law_py)
+        # No zero test before each division (the parameters' ranges exclude a zero divisor):
+        # 4 % of the loop's time.
+        fn = _compiled["run_law"] = jit.compile_fast(run_law_py, error_model="numpy")
     s = driver_setup(sim, n + 1, odom_rate=odom_rate)
     lc = law_consts(ctrl)
     push = np.array(sorted(pushes), dtype=np.float64).reshape(-1, 3)

@@ -13,11 +13,14 @@ from typing import Any
 
 import numpy as np
 
+from ssmr_common import jit
+from ssmr_common.jit import jitable
 from ssmr_control.params import position_bound
 
 REST_WINDOW = 5.0  # s: the end of a run over which "at rest" is judged
 ICR_OMEGA_MIN = 0.05  # rad/s: below this x_ICR = -v_y/omega is meaningless
 _ICR_TOL = 1e-6  # m: an axle that sticks has x_ICR on the bound up to rounding
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass
@@ -38,8 +41,33 @@ class RunData:
     tau_s: float | None = None
 
 
+@jitable
+def heading_err(theta: float, goal_theta: float) -> float:
+    """|theta - goal_theta| wrapped to [0, pi] (rad)."""
+    y = theta - goal_theta + math.pi
+    if not 0.0 <= y < _TWO_PI:  # else y % 2 pi is y itself, exactly (and costs a call)
+        y = y % _TWO_PI
+    return abs(y - math.pi)
+
+
+@jitable
+def icr_outside(v_y: float, omega: float, a: float, b: float) -> bool:
+    """|omega| > 0.05 rad/s and x_ICR = -v_y/omega outside [-a, b] (2), (17)."""
+    if not abs(omega) > ICR_OMEGA_MIN:
+        return False
+    x_icr = -v_y / omega
+    return x_icr < -a - _ICR_TOL or x_icr > b + _ICR_TOL
+
+
 def heading_error(theta: np.ndarray, goal_theta: float) -> np.ndarray:
-    return np.abs((np.asarray(theta) - goal_theta + np.pi) % (2 * np.pi) - np.pi)
+    """:func:`heading_err` of each sample."""
+    return np.array([heading_err(float(x), goal_theta) for x in np.ravel(theta)])
+
+
+def icr_outside_mask(v_y: np.ndarray, omega: np.ndarray, a: float, b: float) -> np.ndarray:
+    """:func:`icr_outside` of each sample."""
+    return np.array([icr_outside(float(v), float(w), a, b)
+                     for v, w in zip(np.ravel(v_y), np.ravel(omega))], dtype=bool)
 
 
 def settle_time(t: np.ndarray, err: np.ndarray, bound: float) -> float | None:
@@ -51,20 +79,108 @@ def settle_time(t: np.ndarray, err: np.ndarray, bound: float) -> float | None:
     return None if last + 1 >= len(t) else float(t[last + 1])
 
 
-def icr_outside_mask(v_y: np.ndarray, omega: np.ndarray, a: float, b: float) -> np.ndarray:
-    """Samples where |omega| > 0.05 rad/s and x_ICR = -v_y/omega is outside [-a, b] (2), (17)."""
-    turning = np.abs(omega) > ICR_OMEGA_MIN
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_icr = np.where(turning, -v_y / np.where(turning, omega, 1.0), 0.0)
-    return turning & ((x_icr < -a - _ICR_TOL) | (x_icr > b + _ICR_TOL))
+@jitable
+def metric_values(t: Any, X: Any, Y: Any, theta: Any, v_y: Any, omega: Any, cmd_t: Any,
+                  cmd_v_x: Any, cmd_omega: Any, gx: float, gy: float, gth: float,
+                  eps1: float, bound: float, a: float, b: float, rest_window: float
+                  ) -> tuple[float, float, int, int, float, float, float, float, float, int,
+                             float, float, float, float, float]:
+    """The numbers of :func:`compute_metrics`, in one pass over the samples (at least one).
+
+    ``(final heading error, final position error, index from which the heading error stays
+    within eps1 (-1: never), the same for the position error and ``bound``, start distance,
+    max distance, path length, mean |cmd v_x| and |cmd omega| over the last ``rest_window``
+    s, the commands in that window, max |v_x omega|, max |v_x|, max |omega| of the commands,
+    max |v_y|, the fraction of the time with x_ICR outside [-a, b])``. Each sample weighs the
+    time until the next; the last the median of those. Plain arithmetic only (no hypot, sums in
+    order): compiled or not, the same numbers to the bit.
+    """
+    n = len(t)
+    dts = np.empty(max(n - 1, 0))  # each sample's weight, the last one's apart
+    head_from = 0
+    pos_from = 0
+    dist0 = 0.0
+    max_dist = 0.0
+    path = 0.0
+    max_vy = 0.0
+    out_time = 0.0
+    total_time = 0.0
+    head = 0.0
+    dist = 0.0
+    for k in range(n):
+        dx = X[k] - gx
+        dy = Y[k] - gy
+        dist = math.sqrt(dx * dx + dy * dy)
+        head = heading_err(theta[k], gth)
+        if k == 0:
+            dist0 = dist
+            max_dist = dist
+        elif dist > max_dist:
+            max_dist = dist
+        if head > eps1:
+            head_from = k + 1
+        if dist > bound:
+            pos_from = k + 1
+        if k > 0:
+            sx = X[k] - X[k - 1]
+            sy = Y[k] - Y[k - 1]
+            path += math.sqrt(sx * sx + sy * sy)
+        vy = abs(v_y[k])
+        if vy > max_vy:
+            max_vy = vy
+        if k + 1 < n:
+            w = t[k + 1] - t[k]
+            dts[k] = w
+            total_time += w
+            if icr_outside(v_y[k], omega[k], a, b):
+                out_time += w
+    w = np.median(dts) if n >= 2 else 1.0
+    total_time += w
+    if icr_outside(v_y[n - 1], omega[n - 1], a, b):
+        out_time += w
+    m = len(cmd_t)
+    rest_vx = 0.0
+    rest_w = 0.0
+    n_rest = 0
+    max_vxw = 0.0
+    max_vx = 0.0
+    max_w = 0.0
+    start = cmd_t[m - 1] - rest_window if m > 0 else 0.0
+    for k in range(m):
+        v = abs(cmd_v_x[k])
+        w = abs(cmd_omega[k])
+        vw = abs(cmd_v_x[k] * cmd_omega[k])
+        if v > max_vx:
+            max_vx = v
+        if w > max_w:
+            max_w = w
+        if vw > max_vxw:
+            max_vxw = vw
+        if cmd_t[k] >= start:
+            rest_vx += v
+            rest_w += w
+            n_rest += 1
+    return (head, dist, head_from if head_from < n else -1, pos_from if pos_from < n else -1,
+            dist0, max_dist, path, rest_vx, rest_w, n_rest, max_vxw, max_vx, max_w, max_vy,
+            out_time / total_time if total_time > 0.0 else math.nan)
 
 
-def _durations(t: np.ndarray) -> np.ndarray:
-    """Weight of each sample: the time until the next one (the last gets the median)."""
-    if len(t) < 2:
-        return np.ones_like(t)
-    d = np.diff(t)
-    return np.append(d, np.median(d))
+_compiled: dict[str, Any] = {}
+
+
+def _metric_values() -> Any:
+    """:func:`metric_values` compiled when numba is already active in this process (after a
+    compiled closed loop), else the plain function (a bag report need not load numba)."""
+    if not jit.active():
+        return metric_values
+    fn = _compiled.get("metric_values")
+    if fn is None:
+        fn = _compiled["metric_values"] = jit.compile_fast(metric_values, error_model="numpy")
+    return fn
+
+
+def _col(x: Any) -> np.ndarray:
+    return np.asarray(x, dtype=np.float64)  # a column of a table stays a view (no copy)
 
 
 def compute_metrics(
@@ -73,47 +189,45 @@ def compute_metrics(
 ) -> dict[str, Any]:
     """The metrics of a run, as plain JSON types (None where undefined)."""
     gx, gy, gth = goal
-    pos_err = np.hypot(run.X - gx, run.Y - gy)
-    head_err = heading_error(run.theta, gth)
     bound = position_bound(epsilon, k2)
-    vxw = np.abs(run.cmd_v_x * run.cmd_omega)
-    outside = icr_outside_mask(run.v_y, run.omega, a, b)
-    dur = _durations(run.t)
-
-    def mx(x):
-        return float(np.max(np.abs(x))) if len(x) else None
-
-    def mean_abs(x):
-        return float(np.mean(np.abs(x))) if len(x) else None
-
-    head_settle = settle_time(run.t, head_err, epsilon[0])
-    pos_settle = settle_time(run.t, pos_err, bound)
-    rest = run.cmd_t >= run.cmd_t[-1] - REST_WINDOW if len(run.cmd_t) else run.cmd_t > 0
+    t = _col(run.t)
+    cols = [t, *(_col(x) for x in (run.X, run.Y, run.theta, run.v_y, run.omega, run.cmd_t,
+                                   run.cmd_v_x, run.cmd_omega))]
+    fn = _metric_values()
+    if fn is metric_values:  # interpreted: Python floats are five times faster than numpy's
+        cols = [c.tolist() for c in cols]
+    (head, dist, head_from, pos_from, dist0, max_dist, path, rest_vx, rest_w, n_rest, max_vxw,
+     max_vx, max_w, max_vy, icr_frac) = fn(
+        *cols, float(gx), float(gy), float(gth), float(epsilon[0]), float(bound), float(a),
+        float(b), REST_WINDOW)
+    head_settle = None if head_from < 0 else float(t[head_from])
+    pos_settle = None if pos_from < 0 else float(t[pos_from])
+    m = len(run.cmd_t)
     return {
-        "final_heading_error": float(head_err[-1]),
-        "final_position_error": float(pos_err[-1]),
+        "final_heading_error": float(head),
+        "final_position_error": float(dist),
         "heading_settle_time": head_settle,
         "position_settle_time": pos_settle,
         # Both bounds held from here on (None: one of them never settles).
         "settle_time": None if head_settle is None or pos_settle is None else max(
             head_settle, pos_settle),
         "position_bound": bound,
-        "start_distance": float(pos_err[0]),
-        "max_distance": float(np.max(pos_err)),  # farthest from the goal
-        "path_length": float(np.sum(np.hypot(np.diff(run.X), np.diff(run.Y)))),
+        "start_distance": float(dist0),
+        "max_distance": float(max_dist),  # farthest from the goal
+        "path_length": float(path),
         # The commands over the last REST_WINDOW s: ~0 for a robot that rests at its goal.
-        "rest_mean_abs_vx": mean_abs(run.cmd_v_x[rest]),
-        "rest_mean_abs_omega": mean_abs(run.cmd_omega[rest]),
-        "max_abs_vx_omega": mx(vxw),
-        "max_abs_vx": mx(run.cmd_v_x),
-        "max_abs_omega": mx(run.cmd_omega),
-        "max_abs_vy": mx(run.v_y),
-        "icr_outside_fraction": float(np.sum(dur[outside]) / np.sum(dur)),
+        "rest_mean_abs_vx": float(rest_vx / n_rest) if n_rest else None,
+        "rest_mean_abs_omega": float(rest_w / n_rest) if n_rest else None,
+        "max_abs_vx_omega": float(max_vxw) if m else None,
+        "max_abs_vx": float(max_vx) if m else None,
+        "max_abs_omega": float(max_w) if m else None,
+        "max_abs_vy": float(max_vy),
+        "icr_outside_fraction": float(icr_frac),
         "final_scaled_time": None if run.tau_s is None else float(run.tau_s),
         "gamma": float(gamma),
         "control_rate": None if control_rate is None else float(control_rate),
-        "duration": float(run.t[-1] - run.t[0]),
-        "samples": int(len(run.t)),
+        "duration": float(t[-1] - t[0]),
+        "samples": int(len(t)),
     }
 
 
