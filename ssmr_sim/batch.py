@@ -149,8 +149,6 @@ def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec
     return rows
 
 
-#: :func:`run_driver_py`, compiled by numba when it is on (see :mod:`ssmr_common.jit`).
-run_driver = jit.compile_fast(run_driver_py)
 
 
 def run_plant_py(pc: PlantConsts, ps: PlantVec, inputs: Any, out: Any) -> Any:
@@ -166,8 +164,21 @@ def run_plant_py(pc: PlantConsts, ps: PlantVec, inputs: Any, out: Any) -> Any:
     return out
 
 
-#: :func:`run_plant_py`, compiled when numba is on.
-run_plant = jit.compile_fast(run_plant_py)
+#: The compiled entry points, made on first use (importing this module does not import
+#: numba): ``run_driver`` is :func:`run_driver_py` compiled when numba is on (see
+#: :mod:`ssmr_common.jit`), ``run_plant`` :func:`run_plant_py`.
+_LAZY = {"run_driver": run_driver_py, "run_plant": run_plant_py}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        fn = globals()[name] = jit.compile_fast(_LAZY[name])
+        return fn
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _entry(name: str) -> Any:
+    return globals().get(name) or __getattr__(name)
 
 
 def open_loop(sim: SimParams, commands: Any, odom_rate: float | None = None, *,
@@ -178,9 +189,9 @@ def open_loop(sim: SimParams, commands: Any, odom_rate: float | None = None, *,
     """
     cmd = np.ascontiguousarray(commands, dtype=np.float64).reshape(-1, 2)
     n = len(cmd)
-    if compiled and jit.is_compiled(run_driver):
+    if compiled and jit.is_compiled(fn := _entry("run_driver")):
         rows = np.empty((n + 1, len(COLUMNS)))
-        return run_driver(*driver_setup(sim, n + 1, odom_rate), cmd, rows)
+        return fn(*driver_setup(sim, n + 1, odom_rate), cmd, rows)
     rows = [[0.0] * len(COLUMNS) for _ in range(n + 1)]
     run_driver_py(*driver_setup(sim, n + 1, odom_rate, lists=True), cmd.tolist(), rows)
     return np.array(rows, dtype=np.float64)
@@ -191,6 +202,6 @@ def plant_rows(pc: PlantConsts, ps: PlantVec, inputs: Any, *, compiled: bool = T
     """:func:`run_plant` over ``inputs`` ``(n, 3)``, as an ``(n, 14)`` array (see open_loop)."""
     inp = np.ascontiguousarray(inputs, dtype=np.float64).reshape(-1, 3)
     ps = PlantVec(*(float(x) for x in ps))
-    if compiled and jit.is_compiled(run_plant):
-        return run_plant(pc, ps, inp, np.empty((len(inp), len(ps))))
+    if compiled and jit.is_compiled(fn := _entry("run_plant")):
+        return fn(pc, ps, inp, np.empty((len(inp), len(ps))))
     return np.array(run_plant_py(pc, ps, inp.tolist(), [[0.0] * len(ps) for _ in inp]))

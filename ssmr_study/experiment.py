@@ -47,9 +47,16 @@ class Result:
                        c("t"), c("cmd_v_x"), c("cmd_omega"), float(c("tau_s")[-1]))
 
 
+#: Plant steps below which ``simulate(compiled=None)`` runs interpreted: about 10 us a step
+#: interpreted against about 0.5 s to import numba and load the compiled loop from its cache
+#: (bench/bench_startup.py measures both).
+AUTO_COMPILE_STEPS = 50_000
+
+
 def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
              control_rate: float | None = None, controller: Any = None,
-             pushes: tuple[closed_loop.Push, ...] = ()) -> Result:
+             pushes: tuple[closed_loop.Push, ...] = (), compiled: bool | None = True
+             ) -> Result:
     """Run the closed loop for ``duration`` s, the controller running on each odometry message.
 
     The plant is seen through :class:`ssmr_sim.driver.RobotDriver` with ``sim``'s driver
@@ -64,11 +71,17 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
 
     The stabilizer runs in the compiled loop (:func:`ssmr_study.closed_loop.run_law`) when
     numba is active (:mod:`ssmr_common.jit`), else, like any other controller, through the
-    objects: the same rows to the bit.
+    objects: the same rows to the bit. ``compiled=None``: whichever starts sooner, the
+    compiled loop if numba is loaded already or the run has at least
+    :data:`AUTO_COMPILE_STEPS` plant steps, else the objects (one run from the command
+    line); ``False``: the objects.
     """
     rate = float(control_rate) if control_rate is not None else sim.odom_rate
     n = int(round(duration * rate))
-    if controller is None and jit.enabled():
+    if compiled is None:
+        steps = n * max(1, round(sim.step_rate / rate))
+        compiled = jit.active() or steps >= AUTO_COMPILE_STEPS
+    if controller is None and compiled and jit.enabled():
         data = closed_loop.run_law(ctrl, sim, n, rate, pushes)
     else:
         data = closed_loop.run_objects(ctrl, sim, n, rate, pushes, controller)
@@ -96,19 +109,36 @@ def run_point(ctrl: ControllerParams, sim: SimParams, duration: float,
     """One run of a sweep: its metrics, and its outputs in ``out`` if given."""
     res = simulate(ctrl, sim, duration, control_rate)
     if out is not None:
-        write_outputs(res, Path(out), plot=plot)
+        write_outputs(res, Path(out), plot=plot, fmt="csv")
     return res.metrics
 
 
-def write_outputs(res: Result, out: Path, plot: bool = True) -> None:
+def write_outputs(res: Result, out: Path, plot: bool = True, fmt: str = "parquet") -> None:
+    """``metrics.json``, the trajectory (:data:`COLUMNS`, one row per control sample) as
+    ``trajectory.parquet`` (``fmt``) or ``trajectory.csv``, and ``plot.png``."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
-    np.savetxt(out / "trajectory.csv", res.data, delimiter=",", header=",".join(COLUMNS),
-               comments="", fmt="%.9g")
+    write_trajectory(res.data, out / f"trajectory.{fmt}")
     if plot:
         from .plotting import plot_run
 
         plot_run(res, out / "plot.png")
+
+
+def write_trajectory(data: np.ndarray, path: Path) -> Path:
+    """The rows as a table of :data:`COLUMNS`: Parquet (pyarrow, float64 as computed) or, for
+    a ``.csv`` path, text with 9 significant digits (numpy)."""
+    path = Path(path)
+    if path.suffix == ".csv":
+        np.savetxt(path, data, delimiter=",", header=",".join(COLUMNS), comments="",
+                   fmt="%.9g")
+        return path
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.table({c: np.ascontiguousarray(data[:, i]) for i, c in enumerate(COLUMNS)})
+    pq.write_table(table, path, compression="snappy")
+    return path
 
 
 def _parse_set(items: list[str]) -> dict[str, Any]:
@@ -175,6 +205,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="rewrite the table at most every S seconds while runs finish (2)")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--no-plot", action="store_true", help="no plot.png")
+    ap.add_argument("--trajectory", choices=("parquet", "csv"), default="parquet",
+                    help="trajectory.parquet (default: float64, written in milliseconds) or"
+                         " trajectory.csv (9 significant digits, about 0.7 s per 100 000 rows)")
     args = ap.parse_args(argv)
     if args.duration <= 0 or (args.control_rate is not None and args.control_rate <= 0):
         print("ssmr_experiment: --duration and --control-rate must be > 0", file=sys.stderr)
@@ -184,8 +217,8 @@ def main(argv: list[str] | None = None) -> int:
         base = BaseParams.load(args.params)
         if not (args.sweep or args.seeds or args.starts):
             ctrl, sim = base.build(overrides)
-            res = simulate(ctrl, sim, args.duration, args.control_rate)
-            write_outputs(res, args.out, plot=not args.no_plot)
+            res = simulate(ctrl, sim, args.duration, args.control_rate, compiled=None)
+            write_outputs(res, args.out, plot=not args.no_plot, fmt=args.trajectory)
             _print_run(args.out, res.metrics)
             return 0
         from . import sweep

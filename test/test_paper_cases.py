@@ -65,8 +65,21 @@ def test_experiment_cli_writes_outputs(tmp_path):
         assert key in m
     assert m["control_rate"] == 500.0
     assert (tmp_path / "r" / "plot.png").stat().st_size > 10000
-    header = (tmp_path / "r" / "trajectory.csv").read_text().splitlines()[0]
-    assert header.startswith("t,X,Y,theta")
+    import pyarrow.parquet as pq
+
+    from ssmr_study.experiment import COLUMNS
+
+    table = pq.read_table(tmp_path / "r" / "trajectory.parquet")
+    assert table.column_names == list(COLUMNS) and table.num_rows == 501
+    # The CSV on request: the same columns and rows, 9 significant digits.
+    rc = main(["--params", str(CONFIG / "paper_gamma8.yaml"), "--duration", "1",
+               "--control-rate", "500", "--out", str(tmp_path / "c"), "--no-plot",
+               "--trajectory", "csv"])
+    assert rc == 0
+    lines = (tmp_path / "c" / "trajectory.csv").read_text().splitlines()
+    assert lines[0] == ",".join(COLUMNS) and len(lines) == 502
+    first = [float(x) for x in lines[1].split(",")]
+    assert first == [float(f"{x:.9g}") for x in table.slice(0, 1).to_pylist()[0].values()]
 
 
 def test_experiment_cli_sweep(tmp_path):
