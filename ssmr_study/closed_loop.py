@@ -16,6 +16,7 @@ is active, else :func:`run`.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
@@ -142,19 +143,39 @@ _compiled: dict[str, Any] = {}
 
 
 def run_law(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | None = None,
-            pushes: tuple[Push, ...] = ()) -> np.ndarray:
+            pushes: tuple[Push, ...] = (), rows: np.ndarray | None = None) -> np.ndarray:
     """``n`` odometry periods of the stabilizer on the simulated robot, through the
-    compiled loop (interpreted when numba is off): the rows of :func:`run`, as an array."""
+    compiled loop (interpreted when numba is off): the rows of :func:`run`, as an array
+    (``rows`` if given: at least ``n + 1`` rows of float64, filled and returned sliced)."""
     fn = _compiled.get("run_law")
     if fn is None:
         # No zero test before each division (the parameters' ranges exclude a zero divisor):
         # 4 % of the loop's time.
-        fn = _compiled["run_law"] = jit.compile_fast(run_law_py, error_model="numpy")
+        fn = _compiled["run_law"] = jit.compile_fast(run_law_py, error_model="numpy",
+                                                     nogil=True)
     s = driver_setup(sim, n + 1, odom_rate=odom_rate)
     lc = law_consts(ctrl)
     push = np.array(sorted(pushes), dtype=np.float64).reshape(-1, 3)
-    rows = np.empty((n + 1, len(COLUMNS)), dtype=np.float64)
+    if rows is None:
+        rows = np.empty((n + 1, len(COLUMNS)), dtype=np.float64)
+    else:
+        rows = rows[:n + 1]
     return fn(lc, law_reset(lc), IDLE, *s, n, push, rows)
+
+
+_scratch = threading.local()
+
+
+def scratch_rows(n: int) -> np.ndarray:
+    """This thread's reusable buffer of at least ``n`` rows (grown as needed), for runs
+    whose rows are not kept (a sweep keeps the metrics): a fresh array per run would cost
+    its page faults each time where the allocator returns big blocks to the system at once
+    (as Dask's workers ask it to: ``MALLOC_TRIM_THRESHOLD_=65536``, 860 faults and 1.7 ms
+    of a 3 ms paper run)."""
+    buf = getattr(_scratch, "rows", None)
+    if buf is None or len(buf) < n:
+        buf = _scratch.rows = np.empty((max(n, 1), len(COLUMNS)), dtype=np.float64)
+    return buf
 
 
 def run_objects(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | None = None,

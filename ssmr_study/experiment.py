@@ -55,8 +55,8 @@ AUTO_COMPILE_STEPS = 50_000
 
 def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
              control_rate: float | None = None, controller: Any = None,
-             pushes: tuple[closed_loop.Push, ...] = (), compiled: bool | None = True
-             ) -> Result:
+             pushes: tuple[closed_loop.Push, ...] = (), compiled: bool | None = True,
+             scratch: bool = False) -> Result:
     """Run the closed loop for ``duration`` s, the controller running on each odometry message.
 
     The plant is seen through :class:`ssmr_sim.driver.RobotDriver` with ``sim``'s driver
@@ -74,7 +74,9 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
     objects: the same rows to the bit. ``compiled=None``: whichever starts sooner, the
     compiled loop if numba is loaded already or the run has at least
     :data:`AUTO_COMPILE_STEPS` plant steps, else the objects (one run from the command
-    line); ``False``: the objects.
+    line); ``False``: the objects. ``scratch``: the compiled loop writes its rows into this
+    thread's reusable buffer (:func:`~ssmr_study.closed_loop.scratch_rows`): ``data`` is
+    valid until the next such run (a sweep's runs, which keep the metrics).
     """
     rate = float(control_rate) if control_rate is not None else sim.odom_rate
     n = int(round(duration * rate))
@@ -82,7 +84,8 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
         steps = n * max(1, round(sim.step_rate / rate))
         compiled = jit.active() or steps >= AUTO_COMPILE_STEPS
     if controller is None and compiled and jit.enabled():
-        data = closed_loop.run_law(ctrl, sim, n, rate, pushes)
+        data = closed_loop.run_law(ctrl, sim, n, rate, pushes,
+                                   closed_loop.scratch_rows(n + 1) if scratch else None)
     else:
         data = closed_loop.run_objects(ctrl, sim, n, rate, pushes, controller)
     res = Result(data, {}, ctrl, sim)
@@ -107,7 +110,7 @@ def run_point(ctrl: ControllerParams, sim: SimParams, duration: float,
               control_rate: float | None = None, out: str | Path | None = None,
               plot: bool = False) -> dict[str, Any]:
     """One run of a sweep: its metrics, and its outputs in ``out`` if given."""
-    res = simulate(ctrl, sim, duration, control_rate)
+    res = simulate(ctrl, sim, duration, control_rate, scratch=True)
     if out is not None:
         write_outputs(res, Path(out), plot=plot, fmt="csv")
     return res.metrics

@@ -175,7 +175,8 @@ def _metric_values() -> Any:
         return metric_values
     fn = _compiled.get("metric_values")
     if fn is None:
-        fn = _compiled["metric_values"] = jit.compile_fast(metric_values, error_model="numpy")
+        fn = _compiled["metric_values"] = jit.compile_fast(metric_values, error_model="numpy",
+                                                          nogil=True)
     return fn
 
 
