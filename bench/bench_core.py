@@ -65,6 +65,9 @@ TARGET_SPEEDUP = 5.0  # core at least this many times faster than the numpy base
 TARGET_STEP_US = 10.0  # core step below this (us), CPython
 TARGET_REALTIME = 2000.0  # offline closed loop, paper scenario: this multiple of real time
 TARGET_REALTIME_MINI = 1000.0  # the same, minitracker.yaml (sampled law, dynamic, driver)
+# Issue 20: shares of the C reference's speed (bench/c_reference), paper scenario.
+TARGET_SHARE_LOOP = 0.80  # closed_loop.run_law
+TARGET_SHARE_SIMULATE = 0.70  # simulate(), metrics included; minitracker.yaml: of its quiet loop
 
 
 # -- the baseline: the continuous law written the obvious way with numpy ---------------------
@@ -353,10 +356,7 @@ def bench_closed_loop(ctrl, sim, duration, repeats) -> dict:
         "minitracker_20s": (mc, ms, 20.0, ms.odom_rate),
     }
     res: dict = {"path": jit.describe(), "control_rate_hz": RATE,
-                 "step_rate_hz": sim.step_rate,
-                 # Issue 12's side-by-side figures, not measured here: a C loop of the paper
-                 # scenario (gcc -O2) 2.07 ms, numba of the same loop 2.23 ms, one core.
-                 "c_reference_ms": 2.07, "c_reference_realtime_multiple": 4830.0}
+                 "step_rate_hz": sim.step_rate}
     for name, (c, s, dur, rate) in cases.items():
         n = int(round(dur * rate))
         fast = closed_loop.run_law(c, s, n, rate)  # compiled or loaded from the cache
@@ -374,10 +374,78 @@ def bench_closed_loop(ctrl, sim, duration, repeats) -> dict:
                      "plain_realtime_multiple": dur / tp["cpu_median"],
                      "speedup": tp["cpu_median"] / tf["cpu_median"],
                      "us_per_control_period": tf["cpu_median"] * 1e6 / n}
-    res["paper_vs_c_reference"] = (1e3 * res["paper_gamma8_continuous"]["compiled_s"]
-                                   ["cpu_median"] / res["c_reference_ms"])
+    res["c_reference"] = share_of_c(ctrl, sim, duration, 10 * repeats)
+    res["minitracker_noise"] = share_of_quiet(mc, ms, 20.0, 10 * repeats)
     res["compile"] = compile_costs("closed_loop")
     return res
+
+
+def paired(fns: dict, passes: int) -> dict:
+    """CPU time of each of ``fns`` (name -> callable), the callables taking turns pass by
+    pass (so that a busy spell of the shared machine slows them all alike): medians."""
+    t: dict = {k: [] for k in fns}
+    for _ in range(passes):
+        for k, f in fns.items():
+            gc.collect()
+            gc.disable()
+            try:
+                c0 = time.thread_time()
+                f()
+                t[k].append(time.thread_time() - c0)
+            finally:
+                gc.enable()
+    return {k: {"cpu_median": statistics.median(v), "cpu_min": min(v), "passes": len(v)}
+            for k, v in t.items()}
+
+
+def share_of_c(ctrl, sim, duration: float, passes: int) -> dict:
+    """The paper scenario as C (bench/c_reference, called in this thread), the compiled
+    loop (``closed_loop.run_law``, its set-up included) and ``simulate()`` (loop + metrics),
+    in turn: each as a share of C's speed (C's time / its time). The C rows are checked
+    equal to simulate()'s, bit for bit, first."""
+    import c_reference
+
+    if not jit.enabled():
+        return {"skipped": f"the compiled loop is off ({jit.describe()})"}
+    loop = c_reference.build()
+    if loop is None:
+        print("C reference skipped: no C compiler (cc)", flush=True)
+        return {"skipped": "no C compiler (cc)"}
+    n = int(round(duration * RATE))
+    out: dict = {"library": str(loop.path), "compiler": loop.cc,
+                 "cflags": " ".join(c_reference.CFLAGS)}
+    for name, c in (("paper_gamma8", ctrl), ("paper_gamma40", ctrl.replace(gamma=40.0))):
+        args = loop.args(c, sim, n, RATE)
+        rows = np.empty((n + 1, c_reference.NCOL))
+        data = simulate(c, sim, duration, RATE).data
+        same = bool(np.array_equal(loop.call(args, rows).view(np.int64), data.view(np.int64)))
+        t = paired({"c": lambda a=args, r=rows: loop.call(a, r),
+                    "run_law": lambda c=c: closed_loop.run_law(c, sim, n, RATE),
+                    "simulate": lambda c=c: simulate(c, sim, duration, RATE)}, passes)
+        cs = t["c"]["cpu_median"]
+        out[name] = {"bit_identical": same, "times": t,
+                     "c_realtime_multiple": duration / cs,
+                     "run_law_share": cs / t["run_law"]["cpu_median"],
+                     "simulate_share": cs / t["simulate"]["cpu_median"],
+                     "loadavg": os.getloadavg()[0]}
+    return out
+
+
+def share_of_quiet(mc, ms, duration: float, passes: int) -> dict:
+    """minitracker.yaml: ``simulate()`` (its noise and the metrics included) against the
+    compiled loop of the same run without noise or metrics, in turn."""
+    if not jit.enabled():
+        return {"skipped": f"the compiled loop is off ({jit.describe()})"}
+    quiet = dataclasses.replace(ms, odom_noise_position=0.0, odom_noise_heading=0.0,
+                                odom_noise_linear=0.0, odom_noise_angular=0.0)
+    n = int(round(duration * ms.odom_rate))
+    t = paired({"quiet_loop": lambda: closed_loop.run_law(mc, quiet, n, ms.odom_rate),
+                "noisy_loop": lambda: closed_loop.run_law(mc, ms, n, ms.odom_rate),
+                "simulate": lambda: simulate(mc, ms, duration)}, passes)
+    q = t["quiet_loop"]["cpu_median"]
+    return {"duration_s": duration, "times": t,
+            "noisy_loop_share": q / t["noisy_loop"]["cpu_median"],
+            "simulate_share": q / t["simulate"]["cpu_median"], "loadavg": os.getloadavg()[0]}
 
 
 # -- 4. the simulator side compiled by numba ---------------------------------------------------
@@ -445,7 +513,7 @@ print(json.dumps(out))
 
 
 def _compile_child(env: dict) -> dict:
-    e = dict(os.environ, PYTHONPATH=str(ROOT), **env)
+    e = dict(os.environ, **env)
     r = subprocess.run([sys.executable, "-c", _COMPILE_CHILD], env=e, cwd=ROOT,
                        capture_output=True, text=True, timeout=600)
     if r.returncode != 0:
@@ -577,6 +645,27 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
                          f"{1e3 * e['compiled_s']['cpu_median']:.2f} ms CPU; plain Python "
                          f"{e['plain_realtime_multiple']:.1f}x: {e['speedup']:.1f}x faster,"
                          f" identical rows {e['bit_identical']}" + target))
+    cr = data["closed_loop"].get("c_reference", {})
+    if "skipped" in cr:
+        rows.append(("closed loop as a share of C's speed", "-", cr["skipped"]))
+    for k in ("paper_gamma8", "paper_gamma40") if "skipped" not in cr else ():
+        e = cr[k]
+        tt = e["times"]
+        rows.append((f"{k} run_law, share of C's speed", f"{100 * e['run_law_share']:.0f} %",
+                     f"C {1e3 * tt['c']['cpu_median']:.2f} ms, run_law "
+                     f"{1e3 * tt['run_law']['cpu_median']:.2f} ms CPU; rows identical "
+                     f"{e['bit_identical']}; load {e['loadavg']:.1f} (target >= 80 %)"))
+        rows.append((f"{k} simulate() with metrics, share of C's speed",
+                     f"{100 * e['simulate_share']:.0f} %",
+                     f"simulate {1e3 * tt['simulate']['cpu_median']:.2f} ms CPU (target >= 70 %)"))
+    mn = data["closed_loop"].get("minitracker_noise", {})
+    if "skipped" not in mn and mn:
+        tt = mn["times"]
+        rows.append(("minitracker 20 s simulate() (noise, metrics), share of its quiet loop",
+                     f"{100 * mn['simulate_share']:.0f} %",
+                     f"quiet loop {1e3 * tt['quiet_loop']['cpu_median']:.2f} ms, simulate "
+                     f"{1e3 * tt['simulate']['cpu_median']:.2f} ms CPU; load "
+                     f"{mn['loadavg']:.1f} (target >= 70 %)"))
     cm = data.get("compiled", {})
     for k, e in cm.get("plant", {}).items():
         rows.append((f"plant step {k}, numba (steps/s)", f"{e['steps_per_s']:.0f}",
@@ -631,6 +720,15 @@ def main(argv: list[str] | None = None) -> int:
             res["closed_loop"]["minitracker_20s"]["realtime_multiple"], TARGET_REALTIME_MINI,
             ">="],
     }
+    cr, mn = res["closed_loop"]["c_reference"], res["closed_loop"]["minitracker_noise"]
+    if "skipped" not in cr:
+        targets["run_law_share_of_c"] = [cr["paper_gamma8"]["run_law_share"], TARGET_SHARE_LOOP,
+                                         ">="]
+        targets["simulate_share_of_c"] = [cr["paper_gamma8"]["simulate_share"],
+                                          TARGET_SHARE_SIMULATE, ">="]
+    if "skipped" not in mn:
+        targets["minitracker_simulate_share_of_quiet_loop"] = [
+            mn["simulate_share"], TARGET_SHARE_SIMULATE, ">="]
     res["targets"] = {k: {"value": v, "target": t, "op": op,
                           "met": v >= t if op == ">=" else v < t}
                       for k, (v, t, op) in targets.items()}
@@ -699,9 +797,29 @@ def show(res: dict) -> None:
               f"{e['realtime_multiple']:13.0f}{1e3 * e['plain_s']['cpu_median']:10.1f}"
               f"{e['plain_realtime_multiple']:13.1f}{e['speedup']:9.1f}x"
               f"{str(e['bit_identical']):>11}")
-    print(f"   C-speed reference (issue 12, not measured here): {cl['c_reference_ms']:g} ms for"
-          f" the paper scenario ({cl['c_reference_realtime_multiple']:g}x real time); compiled"
-          f" here: {cl['paper_vs_c_reference']:.2f}x that time")
+    cr = cl["c_reference"]
+    if "skipped" in cr:
+        print(f"   C reference: skipped ({cr['skipped']})")
+    else:
+        print(f"   as a share of C's speed (bench/c_reference, {cr['cflags']}), CPU medians of"
+              " passes in turn:")
+        for k in ("paper_gamma8", "paper_gamma40"):
+            e = cr[k]
+            tt = e["times"]
+            print(f"   {k:14} C {1e3 * tt['c']['cpu_median']:.2f} ms ({e['c_realtime_multiple']:.0f}x"
+                  f" real time); run_law {1e3 * tt['run_law']['cpu_median']:.2f} ms"
+                  f" = {100 * e['run_law_share']:.0f} %; simulate()"
+                  f" {1e3 * tt['simulate']['cpu_median']:.2f} ms"
+                  f" = {100 * e['simulate_share']:.0f} %; rows identical"
+                  f" {e['bit_identical']}; load {e['loadavg']:.1f}")
+    mn = cl["minitracker_noise"]
+    if "skipped" not in mn:
+        tt = mn["times"]
+        print(f"   minitracker.yaml 20 s: loop without noise {1e3 * tt['quiet_loop']['cpu_median']:.2f}"
+              f" ms; with noise {1e3 * tt['noisy_loop']['cpu_median']:.2f} ms"
+              f" ({100 * mn['noisy_loop_share']:.0f} %); simulate()"
+              f" {1e3 * tt['simulate']['cpu_median']:.2f} ms"
+              f" ({100 * mn['simulate_share']:.0f} %)")
     cc = cl["compile"]
     print("   start-up of the closed loop in a fresh process, CPU s: "
           + "; ".join(f"{k} {cc[k]['start_cpu_s']:.2f} (first call {cc[k]['first_call_cpu_s']:.2f})"

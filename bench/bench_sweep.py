@@ -131,6 +131,75 @@ def overhead(cluster: Cluster, n: int, run_ms: float) -> dict:
             "batch_for_5pct": max(1, math.ceil(1e3 * per / (0.05 * run_ms)))}
 
 
+class DaskProcesses:
+    """``dask scheduler`` and ``workers`` x ``dask worker --nthreads 1`` as processes on
+    127.0.0.1 (the ``--scheduler`` case), each in its own session; :meth:`close` ends them."""
+
+    def __init__(self, tmp: Path, workers: int = 1) -> None:
+        import signal
+        import subprocess
+
+        self._signal, self._sp = signal, subprocess
+        dask = str(Path(sys.executable).with_name("dask"))
+        sfile = tmp / "scheduler.json"
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.procs = [subprocess.Popen(
+            [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address",
+             ":0", "--scheduler-file", str(sfile)], env=env, cwd=ROOT,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)]
+        end = time.monotonic() + 60
+        while not sfile.exists() and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(0.2)  # the file is written whole before the scheduler listens
+        self.address = json.loads(sfile.read_text())["address"]
+        for _ in range(workers):
+            self.procs.append(subprocess.Popen(
+                [dask, "worker", self.address, "--nthreads", "1", "--nworkers", "1",
+                 "--no-dashboard"], env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL, start_new_session=True))
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            try:
+                os.killpg(p.pid, self._signal.SIGTERM)
+                p.wait(20)
+            except (ProcessLookupError, self._sp.TimeoutExpired):
+                try:
+                    os.killpg(p.pid, self._signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+
+
+def scheduler_sweep(plan: Plan, repeats: int) -> dict:
+    """The sweep on one ``dask worker`` process behind a ``dask scheduler`` process."""
+    with tempfile.TemporaryDirectory() as d:
+        procs = DaskProcesses(Path(d), workers=1)
+        try:
+            with Cluster(scheduler=procs.address) as cluster:
+                end = time.monotonic() + 60
+                while cluster.n_workers < 1 and time.monotonic() < end:
+                    time.sleep(0.1)
+                warm(cluster)
+                return dask_sweep(cluster, plan, None, repeats)
+        finally:
+            procs.close()
+
+
+def big_sweep(n_runs: int, duration: float, workers: int = 2) -> dict:
+    """``n_runs`` runs by ``run_sweep`` on a fresh LocalCluster, as the command line runs
+    them: the whole wall time, the cluster's start and the table included."""
+    plan = plan_of(n_runs, duration)
+    t0 = time.perf_counter()
+    load0 = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as d:
+        res = run_sweep(plan, Path(d), run_point, workers=workers, progress=False)
+    wall = time.perf_counter() - t0
+    assert res.ran == plan.size() and not res.failed
+    return {"runs": plan.size(), "duration_s": duration, "workers": workers, "wall_s": wall,
+            "runs_per_s": plan.size() / wall, "load_at_start": load0,
+            "load_at_end": os.getloadavg()[0]}
+
+
 def study_of(runs_per_trial: int, duration: float) -> Study:
     starts = [[0.0, 1.0, 0.0], [0.5, 0.5, 1.0], [1.0, 0.0, 0.0], [-0.5, 0.5, -1.0],
               [0.0, -1.0, 3.0], [-1.0, 0.0, 0.5], [0.7, -0.7, 2.0], [-0.7, -0.7, -2.0]]
@@ -174,7 +243,10 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
     (bench/run_all.py prints them)."""
     rows: list[tuple[str, str, str]] = []
     base = data["serial"]["runs_per_s"]
-    for k, label in (("1", "1 worker"), ("2", "2 workers"), ("2_batch1", "2 workers, 1 run/task")):
+    for k, label in (("1", "1 worker"), ("2", "2 workers"), ("2_batch1", "2 workers, 1 run/task"),
+                     ("scheduler_1", "--scheduler, 1 dask worker process")):
+        if k not in data["dask"]:
+            continue
         d = data["dask"][k]
         rows.append((f"sweep on Dask, {label} (runs/s)", f"{d['runs_per_s']:.1f}",
                      f"serial in-process {base:.1f} runs/s: {d['ratio_to_serial']:.2f}x"
@@ -186,6 +258,11 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
     rows.append(("Dask overhead per task (ms)", f"{o['ms_per_task_throughput']:.2f}",
                  f"{100 * o['fraction_of_one_run']:.1f} % of a {data['config']['duration_s']:g}"
                  f" s run; round trip {o['round_trip_ms_p50']:.1f} ms"))
+    if "big" in data:
+        b = data["big"]
+        rows.append((f"sweep of {b['runs']} runs of 10 s, 2 workers, whole (s wall)",
+                     f"{b['wall_s']:.1f}", f"{b['runs_per_s']:.0f} runs/s; load "
+                     f"{b['load_at_start']:.1f} -> {b['load_at_end']:.1f} (target < 45 s)"))
     t = data["tune"]
     rows.append(("tuner (trials/s)", f"{t['trials_per_s']:.2f}",
                  f"{t['runs_per_trial']} runs/trial; serial {t['serial_trials_per_s']:.2f}:"
@@ -203,6 +280,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs-per-trial", type=int, default=4)
     ap.add_argument("--repeats", type=int, default=2,
                     help="passes of each Dask sweep, the fastest counts (2)")
+    ap.add_argument("--scheduler", action="store_true",
+                    help="also the sweep on a 'dask scheduler' + one 'dask worker' process")
+    ap.add_argument("--big", type=int, default=0, metavar="N",
+                    help="also one sweep of N runs of 10 s on 2 workers, start to end (0: no)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     res: dict = {"machine": machine(), "config": {
@@ -226,6 +307,10 @@ def main(argv: list[str] | None = None) -> int:
                 res["overhead"] = overhead(cluster, args.tiny, run_ms)
                 res["tune"] = tuner(cluster, args.trials, args.runs_per_trial, args.duration,
                                     before["runs_per_s"])
+    if args.scheduler:
+        res["dask"]["scheduler_1"] = scheduler_sweep(plan, args.repeats)
+    if args.big:
+        res["big"] = big_sweep(args.big, 10.0)
     after = serial(plan)
     best = max(before, after, key=lambda p: p["runs_per_s"])
     base = best["runs_per_s"]
@@ -240,6 +325,23 @@ def main(argv: list[str] | None = None) -> int:
     res["scaling_2_vs_1"] = res["dask"]["2"]["runs_per_s"] / res["dask"]["1"]["runs_per_s"]
     res["batching_gain_2_workers"] = (res["dask"]["2"]["runs_per_s"]
                                       / res["dask"]["2_batch1"]["runs_per_s"])
+    res["targets"] = [
+        ["a run on 1 Dask worker costs <= 1.2x in process",
+         f"{1 / res['dask']['1']['ratio_to_serial']:.2f}x",
+         f"serial {1e3 / base:.2f} ms/run", 1 / res["dask"]["1"]["ratio_to_serial"] <= 1.2],
+        ["2 workers on 2 cores >= 1.7x serial throughput",
+         f"{res['dask']['2']['ratio_to_serial']:.2f}x", f"serial {base:.1f} runs/s",
+         res["dask"]["2"]["ratio_to_serial"] >= 1.7]]
+    if "scheduler_1" in res["dask"]:
+        r = 1 / res["dask"]["scheduler_1"]["ratio_to_serial"]
+        res["targets"].append(["a run on 1 'dask worker' behind --scheduler costs <= 1.2x",
+                               f"{r:.2f}x", f"serial {1e3 / base:.2f} ms/run", r <= 1.2])
+    if "big" in res:
+        b = res["big"]
+        res["targets"].append([f"{b['runs']}-run sweep of 10 s paper runs, 2 workers, < 45 s",
+                               f"{b['wall_s']:.1f} s", f"serial {b['runs'] / base:.0f} s at "
+                               f"{base:.1f} runs/s", b["wall_s"] < 45.0 if b["runs"] >= 10000
+                               else None])
     t = res["tune"]
     t["serial_trials_per_s"] = base / t["runs_per_trial"]
     t["ratio_to_serial"] = t["trials_per_s"] / t["serial_trials_per_s"]

@@ -32,13 +32,14 @@ BENCH = ROOT / "bench"
 #: name -> (script, arguments): modest durations, minutes in all.
 SCRIPTS = {
     "core": ("bench_core.py", ["--repeats", "7"]),
+    "startup": ("bench_startup.py", ["--repeats", "3"]),
     "memory": ("bench_memory.py", ["--duration", "10", "--long-duration", "20"]),
     "ros_loop": ("bench_ros_loop.py", ["--rate", "1000", "--seconds", "5"]),
     "recorder": ("bench_recorder.py", ["--duration", "10", "--baseline", "--search", "2000",
                                        "4000", "8000", "16000", "--search-duration", "5"]),
     "soak": ("soak.py", ["--minutes", "0.5"]),
     "sweep": ("bench_sweep.py", ["--runs", "1000", "--duration", "10", "--tiny", "1000",
-                                 "--trials", "8"]),
+                                 "--trials", "8", "--scheduler", "--big", "10000"]),
     "peers": ("bench_peers.py", ["--seeds", "8", "--ablation"]),
     "realtime": ("bench_realtime.py", ["--seconds", "5"]),
     "cmd_qos": ("bench_cmd_qos.py", ["--seconds", "10"]),
@@ -98,6 +99,18 @@ def run(name: str, out: Path) -> dict:
     return res
 
 
+def target_rows(targets) -> list[list[str]]:
+    """A script's ``"targets"``: a list of ``[target, measured, baseline, met]`` rows, or a
+    mapping ``name -> {value, target, op, met}``; as rows of text."""
+    if not targets:
+        return []
+    if isinstance(targets, dict):
+        return [[k, f"{t['value']:.3g}", f"target {t['op']} {t['target']:g}",
+                 "yes" if t["met"] else "NO"] for k, t in targets.items()]
+    return [[str(t[0]), str(t[1]), str(t[2]),
+             "-" if t[3] is None else ("yes" if t[3] else "NO")] for t in targets]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="+", choices=list(SCRIPTS), metavar="NAME")
@@ -118,17 +131,21 @@ def main(argv: list[str] | None = None) -> int:
             summary["runs"][name] = run(name, out)
         summary["loadavg_at_end"] = list(os.getloadavg())
     table = []
+    targets = []
     for name, r in summary["runs"].items():
         if "json" not in r:
             continue
         r.pop("summary_error", None)
         try:
-            rows = json.loads((ROOT / r["json"]).read_text())["headlines"]
+            data = json.loads((ROOT / r["json"]).read_text())
+            rows = data["headlines"]
             r["headlines"] = [[str(x) for x in row] for row in rows]
+            r["targets"] = target_rows(data.get("targets"))
         except (KeyError, TypeError, ValueError) as exc:
             r["headlines"] = []
             r["summary_error"] = f"{type(exc).__name__}: {exc} (no 'headlines' in its JSON)"
         table += [(name, *row) for row in r["headlines"]]
+        targets += [(name, *row) for row in r.get("targets", [])]
     m = summary["machine"]
     lines = [f"machine: {m['cpu']}, {m['cores']} cores, {m['memory']}, {m['python']}, "
              f"{m['platform']}, commit {m['commit']}",
@@ -139,6 +156,13 @@ def main(argv: list[str] | None = None) -> int:
     lines.append(f"{'bench':9}  {'figure':{w}}  {'value':>14}  baseline / target")
     for name, fig, val, ref in table:
         lines.append(f"{name:9}  {fig:{w}}  {val:>14}  {ref}")
+    if targets:
+        lines.append("")
+        lines.append("targets (measured in this run, beside the baseline measured in the same run):")
+        wt = max(len(t[1]) for t in targets)
+        lines.append(f"{'bench':9}  {'target':{wt}}  {'measured':>10}  {'met':5}  baseline")
+        for name, tgt, val, ref, met in targets:
+            lines.append(f"{name:9}  {tgt:{wt}}  {val:>10}  {met:5}  {ref}")
     lines.append("")
     lines.append("commands (from the repository root):")
     for name, r in summary["runs"].items():

@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     where.add_argument("--scheduler", metavar="ADDR",
                        help="run on an existing Dask cluster, e.g. tcp://10.0.0.1:8786")
     sw.add_argument("--batch", type=int, metavar="N",
-                    help="runs per task (default: up to 32, at least 16 tasks per worker)")
+                    help="runs per task (default: up to 64, at least 16 tasks per worker)")
     sw.add_argument("--format", choices=("parquet", "csv"), default="parquet",
                     help="results table format (parquet)")
     sw.add_argument("--per-run", action="store_true",

@@ -39,11 +39,11 @@ from .runparams import SPECS, BaseParams, Key, parse_key, plain
 RunOne = Callable[..., Mapping[str, Any]]
 
 #: A batch never holds more runs than this, and the auto size leaves this many tasks per
-#: worker at least. The Dask overhead is 2-5 ms per task (bench/bench_sweep.py): 32 runs of
-#: even 2 ms each (a 10 s run of a compiled loop) keep it near 5 %. Many tasks per worker
+#: worker at least. The Dask overhead is 2-10 ms per task (bench/bench_sweep.py, busy machine): 64
+#: runs of 3 ms each (a 10 s paper run) keep it near 5 %. Many tasks per worker
 #: keep the end of a sweep balanced: with 4 per worker, one worker slowed by another program
 #: left the other idle at the end, and one run per task was faster (bench/README.md).
-MAX_BATCH = 32
+MAX_BATCH = 64
 TASKS_PER_WORKER = 16
 #: Columns that close every row, after the swept parameters and the metrics.
 TAIL = ("converged", "error")
@@ -285,12 +285,19 @@ class Cluster:
                 raise SweepError(f"cannot reach the Dask scheduler at {self.scheduler}: "
                                  f"{exc}") from None
         else:
+            import dask
+
             # Logs at CRITICAL only: its shutdown talk (heartbeats to a scheduler that closed
             # first, ...) is noise to a sweep; run_sweep reports the tasks that failed.
-            self.cluster = LocalCluster(
-                n_workers=self.workers or default_workers(), threads_per_worker=1,
-                processes=True, dashboard_address=":0", silence_logs=logging.CRITICAL,
-                preload=["ssmr_study.dask_setup"])
+            # No sampling profiler in the workers and no work stealing: batches of runs on
+            # one thread each need neither, and both take CPU from the runs on a busy
+            # machine (bench/bench_sweep.py).
+            with dask.config.set({"distributed.worker.profile.enabled": False,
+                                  "distributed.scheduler.work-stealing": False}):
+                self.cluster = LocalCluster(
+                    n_workers=self.workers or default_workers(), threads_per_worker=1,
+                    processes=True, dashboard_address=":0", silence_logs=logging.CRITICAL,
+                    preload=["ssmr_study.dask_setup"])
             self.client = Client(self.cluster)
         return self
 
