@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo experiment test test-cli lint bench clean
+.PHONY: venv demo experiment test test-cli lint bench bench-speed clean
 
 venv: $(STAMP)
 
@@ -39,6 +39,10 @@ test-cli: $(STAMP)
 # Every benchmark with modest durations; tables printed, JSON in bench/results/.
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py
+
+# The speed targets alone (closed loop against C, one run's start-up, sweeps on Dask).
+bench-speed: $(STAMP)
+	$(BIN)/python bench/run_all.py --only core startup sweep --out bench/results/issue20
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
