@@ -25,7 +25,6 @@ The same pieces make a full closed loop: see :func:`run_driver_py` for the calls
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -52,7 +51,7 @@ from .driver import (
     plant_step,
     queue_capacity,
 )
-from .params import SimParams
+from .params import SIM_SPEC, SimParams
 from .plant import PlantConsts, PlantVec
 
 #: The columns of :func:`run_driver`'s rows: time, ground truth, the odometry message, the
@@ -79,9 +78,9 @@ def driver_setup(sim: SimParams, messages: int, odom_rate: float | None = None, 
     """Constants, initial states, buffers and the noise draws of ``messages`` odometry
     messages for a run of ``sim`` (``odom_rate`` overrides its rate, as in ``simulate``);
     the buffers as numpy arrays (for compiled code) or, ``lists``, Python lists."""
-    if odom_rate is not None:
-        sim = replace(sim, odom_rate=float(odom_rate))
-    dc = driver_consts(sim)
+    if odom_rate is not None:  # checked as replace(sim, odom_rate=...) would, alone
+        odom_rate = SIM_SPEC["odom_rate"].check(float(odom_rate))
+    dc = driver_consts(sim, odom_rate)
     plant = make_plant(sim)
     ps = PlantVec(*(float(x) for x in plant.vec()))  # one signature for numba: all floats
     queue = [0.0] * (QUEUE_STRIDE * queue_capacity(dc))
@@ -150,8 +149,6 @@ def run_driver_py(dc: DriverConsts, pc: PlantConsts, ds: DriverVec, ps: PlantVec
     return rows
 
 
-#: :func:`run_driver_py`, compiled by numba when it is on (see :mod:`ssmr_common.jit`).
-run_driver = jit.compile_fast(run_driver_py)
 
 
 def run_plant_py(pc: PlantConsts, ps: PlantVec, inputs: Any, out: Any) -> Any:
@@ -167,8 +164,21 @@ def run_plant_py(pc: PlantConsts, ps: PlantVec, inputs: Any, out: Any) -> Any:
     return out
 
 
-#: :func:`run_plant_py`, compiled when numba is on.
-run_plant = jit.compile_fast(run_plant_py)
+#: The compiled entry points, made on first use (importing this module does not import
+#: numba): ``run_driver`` is :func:`run_driver_py` compiled when numba is on (see
+#: :mod:`ssmr_common.jit`), ``run_plant`` :func:`run_plant_py`.
+_LAZY = {"run_driver": run_driver_py, "run_plant": run_plant_py}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        fn = globals()[name] = jit.compile_fast(_LAZY[name])
+        return fn
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _entry(name: str) -> Any:
+    return globals().get(name) or __getattr__(name)
 
 
 def open_loop(sim: SimParams, commands: Any, odom_rate: float | None = None, *,
@@ -179,9 +189,9 @@ def open_loop(sim: SimParams, commands: Any, odom_rate: float | None = None, *,
     """
     cmd = np.ascontiguousarray(commands, dtype=np.float64).reshape(-1, 2)
     n = len(cmd)
-    if compiled and jit.is_compiled(run_driver):
+    if compiled and jit.is_compiled(fn := _entry("run_driver")):
         rows = np.empty((n + 1, len(COLUMNS)))
-        return run_driver(*driver_setup(sim, n + 1, odom_rate), cmd, rows)
+        return fn(*driver_setup(sim, n + 1, odom_rate), cmd, rows)
     rows = [[0.0] * len(COLUMNS) for _ in range(n + 1)]
     run_driver_py(*driver_setup(sim, n + 1, odom_rate, lists=True), cmd.tolist(), rows)
     return np.array(rows, dtype=np.float64)
@@ -192,6 +202,6 @@ def plant_rows(pc: PlantConsts, ps: PlantVec, inputs: Any, *, compiled: bool = T
     """:func:`run_plant` over ``inputs`` ``(n, 3)``, as an ``(n, 14)`` array (see open_loop)."""
     inp = np.ascontiguousarray(inputs, dtype=np.float64).reshape(-1, 3)
     ps = PlantVec(*(float(x) for x in ps))
-    if compiled and jit.is_compiled(run_plant):
-        return run_plant(pc, ps, inp, np.empty((len(inp), len(ps))))
+    if compiled and jit.is_compiled(fn := _entry("run_plant")):
+        return fn(pc, ps, inp, np.empty((len(inp), len(ps))))
     return np.array(run_plant_py(pc, ps, inp.tolist(), [[0.0] * len(ps) for _ in inp]))

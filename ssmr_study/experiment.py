@@ -47,9 +47,16 @@ class Result:
                        c("t"), c("cmd_v_x"), c("cmd_omega"), float(c("tau_s")[-1]))
 
 
+#: Plant steps below which ``simulate(compiled=None)`` runs interpreted: about 10 us a step
+#: interpreted against about 0.5 s to import numba and load the compiled loop from its cache
+#: (bench/bench_startup.py measures both).
+AUTO_COMPILE_STEPS = 50_000
+
+
 def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
              control_rate: float | None = None, controller: Any = None,
-             pushes: tuple[closed_loop.Push, ...] = ()) -> Result:
+             pushes: tuple[closed_loop.Push, ...] = (), compiled: bool | None = True,
+             scratch: bool = False) -> Result:
     """Run the closed loop for ``duration`` s, the controller running on each odometry message.
 
     The plant is seen through :class:`ssmr_sim.driver.RobotDriver` with ``sim``'s driver
@@ -64,12 +71,21 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
 
     The stabilizer runs in the compiled loop (:func:`ssmr_study.closed_loop.run_law`) when
     numba is active (:mod:`ssmr_common.jit`), else, like any other controller, through the
-    objects: the same rows to the bit.
+    objects: the same rows to the bit. ``compiled=None``: whichever starts sooner, the
+    compiled loop if numba is loaded already or the run has at least
+    :data:`AUTO_COMPILE_STEPS` plant steps, else the objects (one run from the command
+    line); ``False``: the objects. ``scratch``: the compiled loop writes its rows into this
+    thread's reusable buffer (:func:`~ssmr_study.closed_loop.scratch_rows`): ``data`` is
+    valid until the next such run (a sweep's runs, which keep the metrics).
     """
     rate = float(control_rate) if control_rate is not None else sim.odom_rate
     n = int(round(duration * rate))
-    if controller is None and jit.enabled():
-        data = closed_loop.run_law(ctrl, sim, n, rate, pushes)
+    if compiled is None:
+        steps = n * max(1, round(sim.step_rate / rate))
+        compiled = jit.active() or steps >= AUTO_COMPILE_STEPS
+    if controller is None and compiled and jit.enabled():
+        data = closed_loop.run_law(ctrl, sim, n, rate, pushes,
+                                   closed_loop.scratch_rows(n + 1) if scratch else None)
     else:
         data = closed_loop.run_objects(ctrl, sim, n, rate, pushes, controller)
     res = Result(data, {}, ctrl, sim)
@@ -94,21 +110,38 @@ def run_point(ctrl: ControllerParams, sim: SimParams, duration: float,
               control_rate: float | None = None, out: str | Path | None = None,
               plot: bool = False) -> dict[str, Any]:
     """One run of a sweep: its metrics, and its outputs in ``out`` if given."""
-    res = simulate(ctrl, sim, duration, control_rate)
+    res = simulate(ctrl, sim, duration, control_rate, scratch=True)
     if out is not None:
-        write_outputs(res, Path(out), plot=plot)
+        write_outputs(res, Path(out), plot=plot, fmt="csv")
     return res.metrics
 
 
-def write_outputs(res: Result, out: Path, plot: bool = True) -> None:
+def write_outputs(res: Result, out: Path, plot: bool = True, fmt: str = "parquet") -> None:
+    """``metrics.json``, the trajectory (:data:`COLUMNS`, one row per control sample) as
+    ``trajectory.parquet`` (``fmt``) or ``trajectory.csv``, and ``plot.png``."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
-    np.savetxt(out / "trajectory.csv", res.data, delimiter=",", header=",".join(COLUMNS),
-               comments="", fmt="%.9g")
+    write_trajectory(res.data, out / f"trajectory.{fmt}")
     if plot:
         from .plotting import plot_run
 
         plot_run(res, out / "plot.png")
+
+
+def write_trajectory(data: np.ndarray, path: Path) -> Path:
+    """The rows as a table of :data:`COLUMNS`: Parquet (pyarrow, float64 as computed) or, for
+    a ``.csv`` path, text with 9 significant digits (numpy)."""
+    path = Path(path)
+    if path.suffix == ".csv":
+        np.savetxt(path, data, delimiter=",", header=",".join(COLUMNS), comments="",
+                   fmt="%.9g")
+        return path
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.table({c: np.ascontiguousarray(data[:, i]) for i, c in enumerate(COLUMNS)})
+    pq.write_table(table, path, compression="snappy")
+    return path
 
 
 def _parse_set(items: list[str]) -> dict[str, Any]:
@@ -163,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     where.add_argument("--scheduler", metavar="ADDR",
                        help="run on an existing Dask cluster, e.g. tcp://10.0.0.1:8786")
     sw.add_argument("--batch", type=int, metavar="N",
-                    help="runs per task (default: up to 32, at least 16 tasks per worker)")
+                    help="runs per task (default: up to 64, at least 16 tasks per worker)")
     sw.add_argument("--format", choices=("parquet", "csv"), default="parquet",
                     help="results table format (parquet)")
     sw.add_argument("--per-run", action="store_true",
@@ -175,6 +208,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="rewrite the table at most every S seconds while runs finish (2)")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--no-plot", action="store_true", help="no plot.png")
+    ap.add_argument("--trajectory", choices=("parquet", "csv"), default="parquet",
+                    help="trajectory.parquet (default: float64, written in milliseconds) or"
+                         " trajectory.csv (9 significant digits, about 0.7 s per 100 000 rows)")
     ap.add_argument("--foxglove", type=int, default=0, metavar="PORT", help="then play the run"
                     " on a live view (Foxglove WebSocket protocol) on PORT, e.g. 8766")
     ap.add_argument("--playback-speed", type=float, default=1.0, metavar="X",
@@ -193,8 +229,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.foxglove:  # a port in use: said before the run, not after it
                 from ssmr_live.view import check_port
                 check_port(args.foxglove)
-            res = simulate(ctrl, sim, args.duration, args.control_rate)
-            write_outputs(res, args.out, plot=not args.no_plot)
+            res = simulate(ctrl, sim, args.duration, args.control_rate, compiled=None)
+            write_outputs(res, args.out, plot=not args.no_plot, fmt=args.trajectory)
             _print_run(args.out, res.metrics)
             if args.foxglove:
                 from ssmr_live.playback import play

@@ -151,7 +151,8 @@ def test_ssmr_experiment_plays_the_run_on_the_live_view(tmp_path):
     port = _free_port()
     out = tmp_path / "run"
     p = start("ssmr_study.experiment", "--params", str(CONFIG), "--duration", "2.0",
-              "--out", str(out), "--no-plot", "--foxglove", str(port), "--playback-speed",
+              "--out", str(out), "--no-plot", "--trajectory", "csv", "--foxglove", str(port),
+              "--playback-speed",
               "20", env=None, log=tmp_path / "exp.log")
     client = None
     try:
