@@ -187,8 +187,9 @@ def test_record_sigint_all_topics(tmp_path, ros_env, procs):
         odom_schema
     for k, (_, _, message, decoded) in enumerate(mc["/odom"]):
         assert decoded.pose.pose.position.x == odom_values(k, rate)["x"]
-        # publish time: the publisher's source timestamp, just before the receive time
-        assert 0 < message.log_time - message.publish_time < 1e9
+        # publish time: the publisher's source timestamp (wall clock), before the receive
+        # time; within seconds of it (a starved recorder on a loaded machine took 1.008 s)
+        assert 0 < message.log_time - message.publish_time < 30e9
     seq = [m.sequence for _, _, m, _ in mc["/odom"]]
     assert seq == sorted(seq) and len(set(seq)) == count
     rosbag2_meta = [m for m in make_reader(open(_mcap_file(out), "rb")).iter_metadata()]
@@ -318,7 +319,9 @@ def test_a_recorder_far_behind_loses_nothing(tmp_path, ros_env, procs):
         # acknowledged: every message is in our readers' history (the publisher has gone)
         assert res["acked"] and res["counts"] == {"odom": count, "cmd": count}
         counts = res["counts"]
-        drain(executor, bag, idle=1.0)
+        # All of it, however long a loaded machine takes: a stopped recorder drains for
+        # DRAIN_LIMIT (2 s) at most, which took only 2 013 of the 6 000 at a load of 7.
+        drain(executor, bag, idle=1.0, limit=120)
         got = {t.name: t.count for t in bag.topics.values()}
         bag.close()
     finally:
