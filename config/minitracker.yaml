@@ -25,6 +25,9 @@
     initial_rotation_tolerance: 0.12
     goal_tolerance: [0.005, 0.005]
     reengage_tolerance: [0.048, 0.05]
+    accel_max: [8.0, 45.0]       # m/s^2, rad/s^2: about what torque_max gives this plant from rest (8 m/s^2,
+                                 # 47 rad/s^2 measured): a faster change only saturates the wheel loop. Behind a
+                                 # velocity smoother or a ramping driver, set the drive stack's limits here.
 /**/ssmr_sim:
   ros__parameters:
     initial_pose: [0.0, 1.0, 0.0]

@@ -44,6 +44,8 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
   final turn.
 * ``z3_deadband``: the z3 loop (33) acts on ``z3`` outside ``[-d, d]`` only (doubled once the
   schedule is spent, where a sweep at amplitude eps would only chatter).
+* ``accel_max``: the command changes by at most ``a T`` per sample; the time scaling slows
+  so that the state follows the command sent (:func:`accel_limit`).
 * ``goal_tolerance`` / ``reengage_tolerance``: a goal checker with hysteresis. Inside the
   first (and slow), the command is zero (holding); pushed outside the second, the law
   restarts. A schedule that ran out short of the goal (z3 stays out of twice its band) also
@@ -73,6 +75,7 @@ from .transform import to_robot, to_x
 _SPENT = math.log(10.0)  # alpha tau past which the schedule (44) is within 10 % of its start
 _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
+_REVERSAL = 0.3  # s: under accel_max, speeds the limits reverse within this (see braking_limits)
 
 
 # -- state -------------------------------------------------------------------------------------
@@ -190,6 +193,108 @@ def kappa_of(c: LawConsts, v_x: float, omega: float) -> tuple[float, float]:
     return kappa, s
 
 
+@jitable
+def _share(lo: float, hi: float, want: float, last: float, step: float) -> tuple[float, float]:
+    """The interval ``[lo, hi]`` of ``f`` cut to ``|f want - last| <= step``."""
+    if want > 0.0:
+        return max(lo, (last - step) / want), min(hi, (last + step) / want)
+    if want < 0.0:
+        return max(lo, (last + step) / want), min(hi, (last - step) / want)
+    if abs(last) > step:
+        return 1.0, 0.0  # empty
+    return lo, hi
+
+
+@jitable
+def accel_limit(c: LawConsts, prev: Command, v_x: float, omega: float,
+                period: float) -> tuple[float, float, float]:
+    """``(v_x, omega, f)``: the command sent under ``accel_max`` and the share ``f`` of the
+    planned step of scaled time that it carries (the time scaling (47)-(50), extended).
+
+    The command ``kappa eta`` may change by at most ``a T`` per sample. Scaling ``kappa`` by
+    ``f`` keeps the command on the plan (the kinematics is driftless: moving by ``f kappa eta``
+    for ``T`` is moving by the plan for ``f kappa T`` of scaled time), so the largest ``f`` in
+    [0, 1] that meets both limits is taken and scaled time, the oscillator and the schedule
+    advance by ``f`` of their planned step. When no ``f`` does (a reversal, a turn started at
+    speed), the command is the planned one clipped to the limits around the last (braking at
+    the limit) and ``f`` the share of the plan it carries (its projection on the plan, each
+    component weighted by ``1/(a T)^2``). Unknown period (``<= 0``): the last command holds.
+    """
+    big = 1e9  # an off limit: no bound on that component
+    dv = c.acc_v * period if c.acc_v > 0.0 else big
+    dw = c.acc_w * period if c.acc_w > 0.0 else big
+    if period <= 0.0:
+        dv = 0.0 if c.acc_v > 0.0 else big
+        dw = 0.0 if c.acc_w > 0.0 else big
+    lo, hi = _share(0.0, 1.0, v_x, prev.v_x, dv)
+    lo, hi = _share(lo, hi, omega, prev.omega, dw)
+    if lo <= hi:
+        return hi * v_x, hi * omega, hi
+    # No share fits: the share nearest to fitting (least worst of |f eta_i - last_i| / (a_i T),
+    # a max of two convex functions, found among its breakpoints), clipped to the limits.
+    rv = 1.0 / max(dv, 1e-12)
+    rw = 1.0 / max(dw, 1e-12)
+    best_f, best = 0.0, math.inf
+    for k in range(6):
+        f = 0.0
+        if k == 1:
+            f = 1.0
+        elif k == 2 and v_x != 0.0:
+            f = prev.v_x / v_x
+        elif k == 3 and omega != 0.0:
+            f = prev.omega / omega
+        elif k == 4 and v_x * rv != omega * rw:
+            f = (prev.v_x * rv - prev.omega * rw) / (v_x * rv - omega * rw)
+        elif k == 5 and v_x * rv != -omega * rw:
+            f = (prev.v_x * rv + prev.omega * rw) / (v_x * rv + omega * rw)
+        f = min(max(f, 0.0), 1.0)
+        worst = max(abs(f * v_x - prev.v_x) * rv, abs(f * omega - prev.omega) * rw)
+        if worst < best:
+            best_f, best = f, worst
+    vs = min(max(best_f * v_x, prev.v_x - dv), prev.v_x + dv)
+    ws = min(max(best_f * omega, prev.omega - dw), prev.omega + dw)
+    return vs, ws, best_f
+
+
+@jitable
+def braking_limits(c: LawConsts, s: LawState, X: float, Y: float, x1: float, psi1: float,
+                   psi2: float) -> LawConsts:
+    """``c`` with ``v_max``, ``omega_max`` lowered to what ``accel_max`` can stop from within
+    the motion still planned: ``sqrt(2 a_v (d + psi2))`` with ``d`` the distance to the
+    leg's goal and ``psi2`` (44) the lateral reach still planned, ``sqrt(2 a_omega (|x1| +
+    psi1))`` with ``x1`` the heading error and ``psi1`` the swing still planned, and to
+    ``a _REVERSAL``, what the limits bring to rest within ``_REVERSAL`` (the sampled plan
+    turns its command around within a few periods: from a faster command the robot falls
+    behind the plan; 0.2-0.45 s measured, 0.3 s best, docs/control_law.md). Aimed at
+    what it can stop on, the law seldom asks for a change the limits cut (braking then
+    keeps the plan; a cut command leaves it)."""
+    v_max, omega_max = c.v_max, c.omega_max
+    if c.acc_v > 0.0:
+        cap = min(math.sqrt(2.0 * c.acc_v * (math.hypot(X - s.lgx, Y - s.lgy) + psi2)),
+                  c.acc_v * _REVERSAL)
+        v_max = cap if v_max <= 0.0 else min(v_max, cap)
+    if c.acc_w > 0.0:
+        cap = min(math.sqrt(2.0 * c.acc_w * (abs(x1) + psi1)), c.acc_w * _REVERSAL)
+        omega_max = cap if omega_max <= 0.0 else min(omega_max, cap)
+    return LawConsts(c.gx, c.gy, c.gth, c.gamma, c.rho, c.k1, c.k2, c.e1, c.e2, c.e3, c.a1,
+                     c.a2, c.p01, c.p02, c.xi01, c.xi02, c.scaling, v_max, omega_max,
+                     c.sampled, c.z3_bandwidth, c.from_error, c.deadband, c.rotation_tol,
+                     c.holds, c.tol_xy, c.tol_yaw, c.re_xy, c.re_yaw, c.acc_v, c.acc_w)
+
+
+@jitable
+def ramp_down(c: LawConsts, prev: Command, period: float) -> tuple[float, float]:
+    """The command toward zero within ``accel_max`` (zero at once without limits)."""
+    v, w = 0.0, 0.0
+    if c.acc_v > 0.0:
+        d = c.acc_v * max(period, 0.0)
+        v = min(max(0.0, prev.v_x - d), prev.v_x + d)
+    if c.acc_w > 0.0:
+        d = c.acc_w * max(period, 0.0)
+        w = min(max(0.0, prev.omega - d), prev.omega + d)
+    return v, w
+
+
 # -- one sample ------------------------------------------------------------------------------
 @jitable
 def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
@@ -202,14 +307,15 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
         yaw = abs(wrap(theta - c.gth))
         if s.mode == HOLDING:
             if dist <= c.re_xy and yaw <= c.re_yaw:
-                return _hold(s, prev)
+                return _hold(c, s, prev, period)
             s = law_reset(c)  # pushed out: start again from here
         elif (dist <= c.tol_xy and yaw <= c.tol_yaw
               and abs(prev.v_x) * _HOLD_LEAD <= c.tol_xy
               and abs(prev.omega) * _HOLD_LEAD <= c.tol_yaw):
             # Inside, and the last command would not carry the robot out of it while it
             # stops (a pose sampled mid-swing is not a stop).
-            return _hold(_with(s, HOLDING, s.lgx, s.lgy, s.lgth, s.fresh, s.outside), prev)
+            return _hold(c, _with(s, HOLDING, s.lgx, s.lgy, s.lgth, s.fresh, s.outside), prev,
+                         period)
     if s.fresh:
         s = _start(c, s, X, Y, theta)
     elif s.mode == ALIGNING:
@@ -228,22 +334,24 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
         s = _with(s, s.mode, s.lgx, s.lgy, s.lgth, s.fresh, outside)
         if outside >= _PERSIST:
             s = _start(c, law_reset(c), X, Y, theta)
-    return _law(c, s, X, Y, theta, period)
+    return _law(c, s, prev, X, Y, theta, period)
 
 
 @jitable
-def _hold(s: LawState, prev: Command) -> tuple[LawState, Command]:
-    """Zero command; the oscillator and the schedule stand still."""
+def _hold(c: LawConsts, s: LawState, prev: Command, period: float) -> tuple[LawState, Command]:
+    """Zero command (ramped down within ``accel_max``); the oscillator and the schedule
+    stand still."""
+    v, w = ramp_down(c, prev, period)
     held = LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, 0.0, 0.0, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, HOLDING, s.fresh, s.outside)
-    cmd = Command(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, prev.x1, prev.x2, prev.x3, prev.z1, prev.z2,
+    cmd = Command(v, w, 0.0, 0.0, 0.0, 1.0, prev.x1, prev.x2, prev.x3, prev.z1, prev.z2,
                   prev.z3, prev.psi1, prev.psi2, prev.xi1, prev.xi2, 0.0, prev.tau_s,
                   prev.theta_err, prev.z3_residual, HOLDING)
     return held, cmd
 
 
 @jitable
-def _law(c: LawConsts, s: LawState, X: float, Y: float, theta: float,
+def _law(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
          period: float) -> tuple[LawState, Command]:
     """(21)-(33), (44), (47)-(52) at state ``s``, toward the state's goal."""
     # theta~ is kept continuous across the +-pi cut of the measured heading.
@@ -268,9 +376,12 @@ def _law(c: LawConsts, s: LawState, X: float, Y: float, theta: float,
     db = deadband(c, s)
 
     residual = 0.0
+    lim = c
+    if c.acc_v > 0.0 or c.acc_w > 0.0:
+        lim = braking_limits(c, s, X, Y, x1, psi1, psi2)
     if c.sampled and period > 0.0:
         h, phi, v_nom, w_nom, residual = plan_sampled(
-            c, tau, s.g10, s.g20, db, xi1, xi2, x1, x2, w, z1, z2, z3, period)
+            lim, tau, s.g10, s.g20, db, xi1, xi2, x1, x2, w, z1, z2, z3, period)
         kappa = h / period
         v_x, omega = kappa * v_nom, kappa * w_nom
         sat = abs(v_nom * w_nom) / c.gamma
@@ -293,11 +404,16 @@ def _law(c: LawConsts, s: LawState, X: float, Y: float, theta: float,
         u1 = -k1 * z1 + dpsi1 * xi1 - u_omega * psi1 * xi2
         u2 = -k1 * z2 + dpsi2 * xi2 + u_omega * psi2 * xi1
         v_nom, w_nom = to_robot(u1, u2, w)  # inverse of (23)
-        kappa, sat = kappa_of(c, v_nom, w_nom)
+        kappa, sat = kappa_of(lim, v_nom, w_nom)
         v_x = kappa * v_nom  # (47)
         omega = kappa * w_nom
         dtau = kappa
         rate = kappa * u_omega  # (51)
+    if c.acc_v > 0.0 or c.acc_w > 0.0:
+        v_x, omega, f = accel_limit(c, prev, v_x, omega, period)
+        kappa *= f
+        dtau *= f
+        rate *= f
     state = LawState(xi1, xi2, tau, th_err, theta, True, rate, dtau, s.g10, s.g20, s.lgx,
                      s.lgy, s.lgth, s.mode, s.fresh, s.outside)
     cmd = Command(v_x, omega, v_nom, w_nom, sat, kappa, x1, x2, x3, z1, z2, z3, psi1, psi2,

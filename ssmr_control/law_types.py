@@ -52,6 +52,8 @@ class LawConsts(NamedTuple):
     tol_yaw: float
     re_xy: float  # reengage_tolerance
     re_yaw: float
+    acc_v: float  # accel_max[0] (m/s^2), 0 = none
+    acc_w: float  # accel_max[1] (rad/s^2), 0 = none
 
 
 class LawState(NamedTuple):
@@ -121,4 +123,4 @@ def law_consts(p: ControllerParams) -> LawConsts:
         float(p.z3_bandwidth), bool(p.psi0_from_error), float(p.z3_deadband),
         float(p.initial_rotation_tolerance), bool(p.holds), float(p.goal_tolerance[0]),
         float(p.goal_tolerance[1]), float(p.reengage_tolerance[0]),
-        float(p.reengage_tolerance[1]))
+        float(p.reengage_tolerance[1]), float(p.accel_max[0]), float(p.accel_max[1]))

@@ -60,6 +60,11 @@ CONTROLLER_SPEC = Spec([
     Param("reengage_tolerance", [0.0, 0.0], "[xy (m), yaw (rad)]: leave the hold and restart"
           " when the pose is pushed farther than this from the goal; each > goal_tolerance when"
           " holding is on", length=2, lo=0.0, hi=10.0),
+    Param("accel_max", [0.0, 0.0], "[a_v (m/s^2), a_omega (rad/s^2)]: the command never"
+          " changes by more than a T from one sample to the next (T the period); the time"
+          " scaling (47)-(50) slows so that the law's state follows the command sent (a"
+          " downstream velocity smoother or driver with the same or looser limits changes"
+          " nothing); 0 = none", length=2, lo=0.0, hi=1e4),
     # Node-level parameters (the shell): ignored by the pure core.
     Param("stamped", False, "publish geometry_msgs/TwistStamped instead of Twist",
           read_only=True),
@@ -101,6 +106,7 @@ class ControllerParams:
     initial_rotation_tolerance: float = 0.0
     goal_tolerance: tuple[float, float] = (0.0, 0.0)
     reengage_tolerance: tuple[float, float] = (0.0, 0.0)
+    accel_max: tuple[float, float] = (0.0, 0.0)
 
     @property
     def holds(self) -> bool:

@@ -1,0 +1,90 @@
+"""accel_max: the command the law sends never changes faster than a T (no ROS).
+
+* ``accel_max`` negative or NaN is refused, naming it;
+* with the MiniTracker's settings and the simulator's acceleration limits equal to
+  ``accel_max``, every sample's command is within ``a T`` of the last (so the simulator's
+  limiter, which ramps at the plant rate, never cuts it), the hold ramps down too, and runs
+  from starts that the unlimited-aware law failed on end within 1 cm and 0.01 rad;
+* the compiled loop and the object loop agree bit for bit with the limits on;
+* off by default (the paper's configs: test_paper_cases.py, test_closed_loop.py).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from ssmr_common.params import ParameterError
+from ssmr_control.law import accel_limit, law_compute, law_reset
+from ssmr_control.law_types import IDLE, law_consts
+from ssmr_control.params import ControllerParams
+from ssmr_study import closed_loop
+from ssmr_study.experiment import load_params, simulate
+
+from conftest import ROOT
+
+MINI = str(ROOT / "config" / "minitracker.yaml")
+
+
+@pytest.mark.parametrize("bad", [[-1.0, 0.0], [0.0, -0.1], [math.nan, 1.0], [1.0, math.inf]])
+def test_bad_accel_max_is_refused_with_its_name(bad):
+    with pytest.raises(ParameterError, match="accel_max"):
+        ControllerParams.from_dict({"accel_max": bad})
+
+
+def test_off_by_default():
+    c = law_consts(ControllerParams())
+    assert (c.acc_v, c.acc_w) == (0.0, 0.0)
+
+
+def _limited(start, a_v, a_w, looser=1.0):
+    o = {"ssmr_sim.initial_pose": list(start), "ssmr_sim.linear_max_acceleration": a_v,
+         "ssmr_sim.angular_max_acceleration": a_w,
+         "ssmr_controller.accel_max": [looser * a_v, looser * a_w]}
+    return load_params([MINI], o)
+
+
+STARTS = [(0.0, 1.0, 0.0), (-0.8, 0.4, 2.6), (0.3, -0.2, 1.5), (0.1, 0.05, -2.5)]
+
+
+@pytest.mark.parametrize("start", STARTS)
+@pytest.mark.parametrize("limits", [(1.0, 6.0), (2.5, 3.2)])
+def test_commands_within_a_T_and_the_run_ends_at_the_goal(start, limits):
+    ctrl, sim = _limited(start, *limits)
+    res = simulate(ctrl, sim, 25.0)
+    T = 1.0 / sim.odom_rate
+    dv = np.abs(np.diff(np.concatenate([[0.0], res.column("cmd_v_x")])))
+    dw = np.abs(np.diff(np.concatenate([[0.0], res.column("cmd_omega")])))
+    assert dv.max() <= limits[0] * T * (1 + 1e-9)
+    assert dw.max() <= limits[1] * T * (1 + 1e-9)
+    m = res.metrics
+    assert m["final_position_error"] <= 0.01 and m["final_heading_error"] <= 0.01, m
+    assert m["rest_mean_abs_vx"] <= 0.005 and m["rest_mean_abs_omega"] <= 0.01
+
+
+def test_compiled_and_object_loops_agree_with_limits():
+    ctrl, sim = _limited((-0.8, 0.4, 2.6), 1.0, 6.0)
+    a = closed_loop.run_law(ctrl, sim, 300)
+    b = closed_loop.run_objects(ctrl, sim, 300)
+    assert np.array_equal(a, b)
+
+
+def test_infeasible_step_brakes_at_the_limit_and_freezes_the_plan():
+    c = law_consts(ControllerParams(accel_max=(1.0, 6.0)))
+    prev = IDLE._replace(v_x=0.3, omega=0.0)
+    v, w, f = accel_limit(c, prev, -0.3, 0.0, 0.02)  # a reversal: no share of it fits
+    assert v == pytest.approx(0.28) and w == 0.0 and f == 0.0
+    v, w, f = accel_limit(c, prev, 3.0, -3.0, 0.02)  # a turn at speed: brake and steer at the limits
+    assert v == pytest.approx(0.28) and w == pytest.approx(-0.12)
+    assert f == pytest.approx(0.3 / 3.5)  # the least worst share: 0.3 - 3 f = 3 f / 6
+    v, w, f = accel_limit(c, prev, 0.31, 0.05, 0.02)  # within a T: unchanged
+    assert (v, w, f) == (0.31, 0.05, 1.0)
+    v, w, f = accel_limit(c, IDLE, 0.3, 3.0, 0.02)  # from rest: the plan slowed to fit
+    assert f == pytest.approx(0.12 / 3.0) and w == pytest.approx(0.12)
+    assert v == pytest.approx(0.3 * 0.04)
+
+
+def test_first_sample_with_unknown_period_holds_the_last_command():
+    c = law_consts(ControllerParams(accel_max=(1.0, 6.0)))
+    _, cmd = law_compute(c, law_reset(c), IDLE, 0.0, 1.0, 0.0, -1.0)
+    assert (cmd.v_x, cmd.omega) == (0.0, 0.0)
