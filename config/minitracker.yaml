@@ -28,6 +28,8 @@
     accel_max: [8.0, 45.0]       # m/s^2, rad/s^2: about what torque_max gives this plant from rest (8 m/s^2,
                                  # 47 rad/s^2 measured): a faster change only saturates the wheel loop. Behind a
                                  # velocity smoother or a ramping driver, set the drive stack's limits here.
+    progress_timeout: 3.0        # s: no progress this long (the error not 2 cm smaller, or 0.2 rad): stop, mode
+    progress_distance: 0.02      # m  'failed', diagnostics ERROR (a blocked or stalled robot)
 /**/ssmr_sim:
   ros__parameters:
     initial_pose: [0.0, 1.0, 0.0]

@@ -50,8 +50,8 @@ from ssmr_ros.params import Listened, ParameterGuard
 from ssmr_ros.shutdown import POLL, init_ros
 from ssmr_ros.viz import goal_markers
 
-from .params import CONTROLLER_SPEC, ControllerParams
-from .stabilizer import MODE_NAMES, Stabilizer
+from .params import CONTROLLER_SPEC, ControllerParams, check_progress_timeout
+from .stabilizer import FAILED, MODE_NAMES, PROGRESS_FAILED, Stabilizer
 
 #: Elements of ``controller_state.data``, in order (also in ``layout.dim[0].label``).
 STATE_FIELDS = (
@@ -125,6 +125,7 @@ class ControllerNode(Node):
         # Added after the guard's callback, so called before it (rclpy calls the last added
         # first): a goal too far is refused before the guard takes the change.
         self.add_on_set_parameters_callback(self._check_goal_distance)
+        self.add_on_set_parameters_callback(self._check_progress_timeout)
         self.add_post_set_parameters_callback(self._goal_set)
 
         # Real time: the newest command only; lock-step: every one, for a recorder.
@@ -203,6 +204,15 @@ class ControllerNode(Node):
         reason = str(ParameterError("goal", why))
         self.get_logger().warning(f"refused: {reason}")
         return SetParametersResult(successful=False, reason=reason)
+
+    def _check_progress_timeout(self, params) -> SetParametersResult:
+        """On-set callback: ``progress_timeout`` of at least two odometry periods (measured)."""
+        new = {p.name: p.value for p in params}
+        try:
+            check_progress_timeout(float(new.get("progress_timeout", 0.0)), self._period_est)
+        except (TypeError, ValueError) as exc:  # ParameterError is a ValueError
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
 
     def _goal_set(self, params) -> None:
         """Post-set callback: a goal was accepted; with no pose yet, it is checked later."""
@@ -370,6 +380,8 @@ class ControllerNode(Node):
             level, text = DiagnosticStatus.WARN, "no recent odometry: stopped"
         elif not self.enabled:
             level, text = DiagnosticStatus.OK, "disabled"
+        elif self.stab.mode == FAILED:
+            level, text = DiagnosticStatus.ERROR, PROGRESS_FAILED.format(self.params.obj)
         else:
             level, text = DiagnosticStatus.OK, MODE_NAMES[self.stab.mode]
         out = self.stab.out

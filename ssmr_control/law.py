@@ -46,6 +46,8 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
   schedule is spent, where a sweep at amplitude eps would only chatter).
 * ``accel_max``: the command changes by at most ``a T`` per sample; the time scaling slows
   so that the state follows the command sent (:func:`accel_limit`).
+* ``progress_timeout`` / ``progress_distance``: a progress check (:func:`_progress`); no
+  progress for that long: mode FAILED, zero command until a new goal, a reset or a push.
 * ``goal_tolerance`` / ``reengage_tolerance``: a goal checker with hysteresis. Inside the
   first (and slow), the command is zero (holding); pushed outside the second, the law
   restarts. A schedule that ran out short of the goal (z3 stays out of twice its band) also
@@ -62,6 +64,7 @@ from ssmr_common.jit import jitable
 from .law_types import (
     ALIGNING,
     APPROACHING,
+    FAILED,
     HOLDING,
     TRACKING,
     Command,
@@ -75,6 +78,7 @@ from .transform import to_robot, to_x
 _SPENT = math.log(10.0)  # alpha tau past which the schedule (44) is within 10 % of its start
 _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
+_PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
 _REVERSAL = 0.3  # s: under accel_max, speeds the limits reverse within this (see braking_limits)
 
 
@@ -84,7 +88,8 @@ def law_reset(c: LawConsts) -> LawState:
     """Restart: the oscillator and the gain schedule from the parameters (a new goal, a stop,
     a time jump); with ``psi0_from_error`` or the initial rotation, fitted at the next sample."""
     return LawState(c.xi01, c.xi02, 0.0, 0.0, 0.0, False, 0.0, 1.0, c.p01, c.p02, c.gx, c.gy,
-                    c.gth, TRACKING, c.from_error or c.rotation_tol > 0.0, 0)
+                    c.gth, TRACKING, c.from_error or c.rotation_tol > 0.0, 0, 0.0, 0.0, -1.0,
+                    0.0, 0.0, 0.0)
 
 
 @jitable
@@ -93,16 +98,18 @@ def law_advance(s: LawState, T: float) -> LawState:
     if T <= 0.0:
         return s
     xi1, xi2 = rotate(s.xi1, s.xi2, s.rate * T)  # (29)
+    p_t = s.p_t + T if s.p_t >= 0.0 else s.p_t
     return LawState(xi1, xi2, s.tau + s.dtau * T,
                     s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10, s.g20, s.lgx, s.lgy,
-                    s.lgth, s.mode, s.fresh, s.outside)
+                    s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, p_t, s.fx, s.fy, s.fth)
 
 
 @jitable
 def _with(s: LawState, mode: int, lgx: float, lgy: float, lgth: float, fresh: bool,
           outside: int) -> LawState:
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
-                    s.g20, lgx, lgy, lgth, mode, fresh, outside)
+                    s.g20, lgx, lgy, lgth, mode, fresh, outside, s.p_d, s.p_y, s.p_t, s.fx, s.fy,
+                    s.fth)
 
 
 @jitable
@@ -128,7 +135,7 @@ def _fit(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawStat
             xi1, xi2 = c.xi01, c.xi02
         g10, g20 = psi1 - c.e1, psi2 - c.e2
     return LawState(xi1, xi2, 0.0, 0.0, s.th_prev, False, s.rate, s.dtau, g10, g20, s.lgx,
-                    s.lgy, s.lgth, s.mode, s.fresh, 0)
+                    s.lgy, s.lgth, s.mode, s.fresh, 0, s.p_d, s.p_y, s.p_t, s.fx, s.fy, s.fth)
 
 
 @jitable
@@ -279,7 +286,8 @@ def braking_limits(c: LawConsts, s: LawState, X: float, Y: float, x1: float, psi
     return LawConsts(c.gx, c.gy, c.gth, c.gamma, c.rho, c.k1, c.k2, c.e1, c.e2, c.e3, c.a1,
                      c.a2, c.p01, c.p02, c.xi01, c.xi02, c.scaling, v_max, omega_max,
                      c.sampled, c.z3_bandwidth, c.from_error, c.deadband, c.rotation_tol,
-                     c.holds, c.tol_xy, c.tol_yaw, c.re_xy, c.re_yaw, c.acc_v, c.acc_w)
+                     c.holds, c.tol_xy, c.tol_yaw, c.re_xy, c.re_yaw, c.acc_v, c.acc_w,
+                     c.prog_d, c.prog_t)
 
 
 @jitable
@@ -302,30 +310,38 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
     """The command for the pose ``(X, Y, theta)`` (odom frame) at state ``s``; ``prev`` is the
     last sample's command. ``period`` is the hold time expected for this command (only the
     sampled-data law uses it; <= 0: unknown, the paper's law as sampled)."""
+    if s.mode == FAILED:
+        if prev.v_x != 0.0 or prev.omega != 0.0:  # still braking: it stops where it stops
+            s = _failed_at(s, X, Y, theta)
+        band_xy = c.re_xy if c.holds else c.prog_d
+        band_yaw = c.re_yaw if c.holds else c.prog_d / _PROGRESS_ARM
+        if math.hypot(X - s.fx, Y - s.fy) <= band_xy and abs(wrap(theta - s.fth)) <= band_yaw:
+            return _hold(c, s, prev, period, FAILED)
+        s = law_reset(c)  # pushed out: start again from here
     if c.holds:
         dist = math.hypot(X - c.gx, Y - c.gy)
         yaw = abs(wrap(theta - c.gth))
         if s.mode == HOLDING:
             if dist <= c.re_xy and yaw <= c.re_yaw:
-                return _hold(c, s, prev, period)
+                return _hold(c, s, prev, period, HOLDING)
             s = law_reset(c)  # pushed out: start again from here
         elif (dist <= c.tol_xy and yaw <= c.tol_yaw
               and abs(prev.v_x) * _HOLD_LEAD <= c.tol_xy
               and abs(prev.omega) * _HOLD_LEAD <= c.tol_yaw):
             # Inside, and the last command would not carry the robot out of it while it
             # stops (a pose sampled mid-swing is not a stop).
-            return _hold(c, _with(s, HOLDING, s.lgx, s.lgy, s.lgth, s.fresh, s.outside), prev,
-                         period)
+            return _hold(c, s, prev, period, HOLDING)
     if s.fresh:
         s = _start(c, s, X, Y, theta)
     elif s.mode == ALIGNING:
         if abs(wrap(theta - s.lgth)) <= 0.5 * c.rotation_tol:
             # Facing the goal: drive to it, still facing it.
-            s = _fit(c, _with(s, APPROACHING, c.gx, c.gy, s.lgth, False, 0), X, Y, theta)
+            s = _fit(c, _rearm(_with(s, APPROACHING, c.gx, c.gy, s.lgth, False, 0)), X, Y,
+                     theta)
     elif s.mode == APPROACHING:
         if math.hypot(X - c.gx, Y - c.gy) <= approach_radius(c):
             # There: the law to the goal, heading and all.
-            s = _fit(c, _with(s, TRACKING, c.gx, c.gy, c.gth, False, 0), X, Y, theta)
+            s = _fit(c, _rearm(_with(s, TRACKING, c.gx, c.gy, c.gth, False, 0)), X, Y, theta)
     elif c.from_error and c.deadband > 0.0 and _spent(c, s):
         # The schedule has run down to eps with z3 still outside twice its band (the robot
         # slid or was nudged on the way): start again from here once it stays so (noise
@@ -333,20 +349,78 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
         outside = s.outside + 1 if abs(prev.z3) > 2.0 * c.deadband else 0
         s = _with(s, s.mode, s.lgx, s.lgy, s.lgth, s.fresh, outside)
         if outside >= _PERSIST:
-            s = _start(c, law_reset(c), X, Y, theta)
+            s = _keep_progress(_start(c, law_reset(c), X, Y, theta), s)
+    if c.prog_t > 0.0:
+        s = _progress(c, s, X, Y, theta)
+        if s.mode == FAILED:
+            return _hold(c, s, prev, period, FAILED)
     return _law(c, s, prev, X, Y, theta, period)
 
 
 @jitable
-def _hold(c: LawConsts, s: LawState, prev: Command, period: float) -> tuple[LawState, Command]:
-    """Zero command (ramped down within ``accel_max``); the oscillator and the schedule
-    stand still."""
+def _failed_at(s: LawState, X: float, Y: float, theta: float) -> LawState:
+    return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
+                    s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y,
+                    s.p_t, X, Y, theta)
+
+
+@jitable
+def _rearm(s: LawState) -> LawState:
+    """A new leg (aligned, arrived): the progress check starts again from the next pose."""
+    return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
+                    s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, 0.0, 0.0, -1.0,
+                    s.fx, s.fy, s.fth)
+
+
+@jitable
+def _keep_progress(s: LawState, old: LawState) -> LawState:
+    """``s`` with the progress check of ``old`` (a restart of the oscillator is no progress)."""
+    return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
+                    s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, old.p_d, old.p_y,
+                    old.p_t, old.fx, old.fy, old.fth)
+
+
+@jitable
+def _progress(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawState:
+    """The progress check (Nav2's progress checker, on the error rather than the pose).
+
+    Progress: the distance to the goal shrank by ``progress_distance`` since the last
+    progress, or the heading error to the leg's heading (the aligning turn's, else the
+    goal's) by ``progress_distance / _PROGRESS_ARM`` rad (or by half their excess over the
+    re-engage band, if less). None for ``progress_timeout``
+    (counted by :func:`law_advance`): mode FAILED, at this pose. Inside the re-engage band
+    (the hold's hysteresis) the check rests: there the final settling may take its time.
+    """
+    d = math.hypot(X - c.gx, Y - c.gy)
+    yaw = abs(wrap(theta - s.lgth))
+    near = c.holds and d <= c.re_xy and abs(wrap(theta - c.gth)) <= c.re_yaw
+    p_d, p_y, p_t, mode = s.p_d, s.p_y, s.p_t, s.mode
+    # Near the band a full progress_distance may be more than is left: half the excess over
+    # the band is progress too (a geometric settle), but never less than twice the goal
+    # tolerance, which odometry noise alone does not fake.
+    need_d = min(c.prog_d, max(0.5 * (p_d - c.re_xy), 2.0 * c.tol_xy))
+    need_y = min(c.prog_d / _PROGRESS_ARM, max(0.5 * (p_y - c.re_yaw), 2.0 * c.tol_yaw))
+    if near or p_t < 0.0 or d <= p_d - need_d or yaw <= p_y - need_y:
+        p_d, p_y, p_t = d, yaw, 0.0
+    elif p_t >= c.prog_t - 1e-9:
+        mode = FAILED
+    return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
+                    s.g20, s.lgx, s.lgy, s.lgth, mode, s.fresh, s.outside, p_d, p_y, p_t, X, Y,
+                    theta)
+
+
+@jitable
+def _hold(c: LawConsts, s: LawState, prev: Command, period: float,
+          mode: int) -> tuple[LawState, Command]:
+    """Zero command (ramped down within ``accel_max``) in ``mode`` (HOLDING or FAILED); the
+    oscillator and the schedule stand still."""
     v, w = ramp_down(c, prev, period)
     held = LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, 0.0, 0.0, s.g10,
-                    s.g20, s.lgx, s.lgy, s.lgth, HOLDING, s.fresh, s.outside)
+                    s.g20, s.lgx, s.lgy, s.lgth, mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t,
+                    s.fx, s.fy, s.fth)
     cmd = Command(v, w, 0.0, 0.0, 0.0, 1.0, prev.x1, prev.x2, prev.x3, prev.z1, prev.z2,
                   prev.z3, prev.psi1, prev.psi2, prev.xi1, prev.xi2, 0.0, prev.tau_s,
-                  prev.theta_err, prev.z3_residual, HOLDING)
+                  prev.theta_err, prev.z3_residual, mode)
     return held, cmd
 
 
@@ -415,7 +489,8 @@ def _law(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: fl
         dtau *= f
         rate *= f
     state = LawState(xi1, xi2, tau, th_err, theta, True, rate, dtau, s.g10, s.g20, s.lgx,
-                     s.lgy, s.lgth, s.mode, s.fresh, s.outside)
+                     s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t, s.fx, s.fy,
+                     s.fth)
     cmd = Command(v_x, omega, v_nom, w_nom, sat, kappa, x1, x2, x3, z1, z2, z3, psi1, psi2,
                   xi1, xi2, u_omega, tau, th_err, residual, s.mode)
     return state, cmd

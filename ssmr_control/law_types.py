@@ -15,7 +15,8 @@ TRACKING = 0  #: the law (21)-(33) drives the robot to the goal
 HOLDING = 1  #: inside goal_tolerance: zero command until pushed out of reengage_tolerance
 ALIGNING = 2  #: the law turns the robot in place to face the goal (initial rotation)
 APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
-MODE_NAMES = ("tracking", "holding", "aligning", "approaching")
+FAILED = 4  #: no progress within progress_timeout: zero command until a new goal, a reset or a push
+MODE_NAMES = ("tracking", "holding", "aligning", "approaching", "failed")
 
 SCALING_CODES = {"paper": 0, "sqrt": 1, "none": 2}
 
@@ -54,6 +55,8 @@ class LawConsts(NamedTuple):
     re_yaw: float
     acc_v: float  # accel_max[0] (m/s^2), 0 = none
     acc_w: float  # accel_max[1] (rad/s^2), 0 = none
+    prog_d: float  # progress_distance (m)
+    prog_t: float  # progress_timeout (s), 0 = no progress check
 
 
 class LawState(NamedTuple):
@@ -75,6 +78,12 @@ class LawState(NamedTuple):
     mode: int
     fresh: bool  # fit at the next sample (it needs the pose)
     outside: int  # samples in a row with z3 outside twice its band, the schedule spent
+    p_d: float  # progress check: distance to the goal at the last progress (m)
+    p_y: float  # and the heading error to the leg's heading then (rad)
+    p_t: float  # time since the last progress (s); < 0: not armed
+    fx: float  # the pose where the check failed (the push that ends the failure is from it)
+    fy: float
+    fth: float
 
 
 class Command(NamedTuple):
@@ -100,7 +109,7 @@ class Command(NamedTuple):
     tau_s: float  # (49) (s)
     theta_err: float  # unwrapped theta~ (rad)
     z3_residual: float  # sampled law: z3(+) minus its target (0: met exactly)
-    mode: int  # TRACKING, HOLDING, ALIGNING or APPROACHING
+    mode: int  # TRACKING, HOLDING, ALIGNING, APPROACHING or FAILED
 
     @property
     def saturated(self) -> bool:
@@ -123,4 +132,5 @@ def law_consts(p: ControllerParams) -> LawConsts:
         float(p.z3_bandwidth), bool(p.psi0_from_error), float(p.z3_deadband),
         float(p.initial_rotation_tolerance), bool(p.holds), float(p.goal_tolerance[0]),
         float(p.goal_tolerance[1]), float(p.reengage_tolerance[0]),
-        float(p.reengage_tolerance[1]), float(p.accel_max[0]), float(p.accel_max[1]))
+        float(p.reengage_tolerance[1]), float(p.accel_max[0]), float(p.accel_max[1]),
+        float(p.progress_distance), float(p.progress_timeout))

@@ -65,6 +65,13 @@ CONTROLLER_SPEC = Spec([
           " scaling (47)-(50) slows so that the law's state follows the command sent (a"
           " downstream velocity smoother or driver with the same or looser limits changes"
           " nothing); 0 = none", length=2, lo=0.0, hi=1e4),
+    Param("progress_distance", 0.02, "progress check (Nav2's required_movement_radius): the"
+          " distance to the goal must shrink by this (or the heading error by this over 0.1 m,"
+          " in rad) within progress_timeout (m)", lo=0.0, lo_open=True, hi=10.0),
+    Param("progress_timeout", 0.0, "progress check (Nav2's movement_time_allowance): no"
+          " progress for this long (s) stops the robot in mode 'failed' (diagnostics ERROR)"
+          " until a new goal, a reset or a push out of reengage_tolerance; at least two"
+          " odometry periods; 0 = off", lo=0.0, hi=1e4),
     # Node-level parameters (the shell): ignored by the pure core.
     Param("stamped", False, "publish geometry_msgs/TwistStamped instead of Twist",
           read_only=True),
@@ -107,6 +114,8 @@ class ControllerParams:
     goal_tolerance: tuple[float, float] = (0.0, 0.0)
     reengage_tolerance: tuple[float, float] = (0.0, 0.0)
     accel_max: tuple[float, float] = (0.0, 0.0)
+    progress_distance: float = 0.02
+    progress_timeout: float = 0.0
 
     @property
     def holds(self) -> bool:
@@ -146,6 +155,14 @@ def position_bound(epsilon, k2: float, corrected: bool = True) -> float:
     e1, e2, e3 = epsilon
     x3 = math.sqrt(e3 / k2) if corrected else math.sqrt(e3 / (2.0 * k2))
     return math.sqrt((0.25 * e1 * e1 + 1.0) * e2 * e2 + 0.5 * e1 * e2 * x3 + 0.25 * x3 * x3)
+
+
+def check_progress_timeout(timeout: float, period: float) -> None:
+    """``progress_timeout`` (on) must span at least two odometry periods of ``period`` s."""
+    if timeout > 0.0 and period > 0.0 and timeout < 2.0 * period:
+        raise ParameterError(
+            "progress_timeout", f"must be 0 (off) or at least two odometry periods, >= "
+            f"{2.0 * period:.4g} s (got {timeout:g})")
 
 
 def check_consistency(p: ControllerParams) -> None:

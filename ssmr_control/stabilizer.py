@@ -20,6 +20,7 @@ from .law import law_advance, law_compute, law_reset
 from .law_types import (
     ALIGNING,
     APPROACHING,
+    FAILED,
     HOLDING,
     IDLE,
     MODE_NAMES,
@@ -30,8 +31,14 @@ from .law_types import (
 )
 from .params import ControllerParams
 
-__all__ = ["ALIGNING", "APPROACHING", "HOLDING", "MODE_NAMES", "TRACKING", "Command",
-           "Output", "Stabilizer"]
+__all__ = ["ALIGNING", "APPROACHING", "FAILED", "HOLDING", "MODE_NAMES", "PROGRESS_FAILED",
+           "TRACKING", "Command", "Output", "Stabilizer"]
+
+#: Why the controller stopped in mode FAILED (``.format(params)``: the node's diagnostics).
+PROGRESS_FAILED = ("no progress: the error did not shrink by progress_distance ="
+                   " {0.progress_distance:g} m within progress_timeout = {0.progress_timeout:g} s"
+                   " (blocked, stalled or too heavy for its torque): stopped until a new goal,"
+                   " a reset or a push out of reengage_tolerance")
 
 #: One sample's command and internals (the name the node and tools use).
 Output = Command
@@ -61,7 +68,7 @@ class Stabilizer:
 
     @property
     def mode(self) -> int:
-        """TRACKING, HOLDING, ALIGNING or APPROACHING (:data:`MODE_NAMES`)."""
+        """TRACKING, HOLDING, ALIGNING, APPROACHING or FAILED (:data:`MODE_NAMES`)."""
         return self.state.mode
 
     # The oscillator (29) and the scaled time (49), readable and settable (tests, a resumed run).

@@ -43,7 +43,7 @@ from ssmr_sim.plant import PlantConsts, PlantVec
 #: The columns of a row (ground truth at the odometry time, then the sample's output).
 COLUMNS = (
     "t", "X", "Y", "theta", "v_x", "v_y", "omega", "cmd_v_x", "cmd_omega", "kappa", "s",
-    "z1", "z2", "z3", "psi1", "psi2", "xi1", "xi2", "u_omega", "tau_s",
+    "z1", "z2", "z3", "psi1", "psi2", "xi1", "xi2", "u_omega", "tau_s", "mode",
 )
 Row = tuple[float, ...]
 Push = tuple[float, float, float]  # (t, dx, dy): at time t the robot is moved by (dx, dy)
@@ -80,7 +80,7 @@ def run(stab: Any, drv: RobotDriver, n: int, pushes: tuple[Push, ...] = ()) -> l
         rows.append((
             t, st.X, st.Y, st.theta, st.v_x, st.v_y, st.omega, out.v_x, out.omega,
             out.kappa, out.s, out.z1, out.z2, out.z3, out.psi1, out.psi2, out.xi1, out.xi2,
-            out.u_omega, out.tau_s,
+            out.u_omega, out.tau_s, getattr(out, "mode", 0),
         ))
         if k == n:
             break
@@ -126,6 +126,7 @@ def run_law_py(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: 
         r[17] = cmd.xi2
         r[18] = cmd.u_omega
         r[19] = cmd.tau_s
+        r[20] = cmd.mode
         if k == n:
             break
         ls = law_advance(ls, T)

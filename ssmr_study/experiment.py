@@ -19,7 +19,8 @@ import numpy as np
 
 from ssmr_common import jit
 from ssmr_common.params import ParameterError
-from ssmr_control.params import ControllerParams
+from ssmr_control.law_types import FAILED
+from ssmr_control.params import ControllerParams, check_progress_timeout
 from ssmr_sim.params import SimParams
 
 from . import closed_loop
@@ -67,6 +68,7 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
     objects: the same rows to the bit.
     """
     rate = float(control_rate) if control_rate is not None else sim.odom_rate
+    check_progress_timeout(ctrl.progress_timeout, 1.0 / rate)
     n = int(round(duration * rate))
     if controller is None and jit.enabled():
         data = closed_loop.run_law(ctrl, sim, n, rate, pushes)
@@ -77,6 +79,9 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
         res.run_data(), ctrl.goal, epsilon=ctrl.epsilon, k2=ctrl.k2, gamma=ctrl.gamma,
         a=sim.a, b=sim.b, control_rate=rate,
     )
+    failed = np.nonzero(res.column("mode") == FAILED)[0]  # the progress check fired
+    res.metrics["failed"] = bool(failed.size)
+    res.metrics["failed_at"] = float(res.column("t")[failed[0]]) if failed.size else None
     return res
 
 
