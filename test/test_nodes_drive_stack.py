@@ -1,0 +1,88 @@
+"""Over DDS, lock-step, config/minitracker.yaml: the nodes agree with the core (issue 19).
+
+* with Nav2's velocity-smoother limits (2.5 m/s^2, 3.2 rad/s^2) in the simulator and the
+  same ``accel_max`` in the controller, the robot ends holding within 1 cm and 0.01 rad,
+  and no command changed by more than ``a T`` from one sample to the next;
+* with ``mass: 1.6`` the robot cannot move: the controller ends in mode ``failed``,
+  commanding zero, and ``/diagnostics`` says ERROR with the reason.
+"""
+
+import math
+import signal
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Float64MultiArray
+
+from ssmr_control.controller_node import STATE_FIELDS
+from ssmr_control.law_types import FAILED, HOLDING
+
+from conftest import ROOT
+from rosproc import Capture, start, stop
+
+CONFIG = str(ROOT / "config" / "minitracker.yaml")
+MODE, V_X, OMEGA = (STATE_FIELDS.index(k) for k in ("mode", "v_x", "omega"))
+A_V, A_W = 2.5, 3.2
+
+
+def _run(ros_env, tmp_path, duration, ctrl_args, sim_args, extra_topics=None):
+    cap = Capture({"odom": Odometry, "controller_state": Float64MultiArray,
+                   **(extra_topics or {})})
+    ctrl = start("ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG,
+                 "-p", "odom_timeout:=10.0", "-p", "lockstep:=true", *ctrl_args,
+                 env=ros_env, log=tmp_path / "ctrl.log")
+    sim = None
+    try:
+        assert cap.wait_for(lambda: cap.node.count_publishers("controller_state") >= 1, 30.0)
+        sim = start("ssmr_sim.sim_node", "--ros-args", "--params-file", CONFIG,
+                    "-p", "lockstep:=true", "-p", f"duration:={duration}",
+                    "-p", "wait_subscribers:=2", *sim_args,
+                    env=ros_env, log=tmp_path / "sim.log")
+        assert sim.wait(timeout=120) == 0, (tmp_path / "sim.log").read_text()
+        n = round(duration * 50) + 1
+        assert cap.wait_for(lambda: len(cap.msgs["odom"]) >= n
+                            and len(cap.msgs["controller_state"]) >= n, 20.0), (
+            len(cap.msgs["odom"]), len(cap.msgs["controller_state"]))
+        if extra_topics:
+            # /diagnostics comes at 1 Hz (wall clock): wait for one after the run.
+            k = len(cap.msgs["/diagnostics"])
+            assert cap.wait_for(lambda: len(cap.msgs["/diagnostics"]) > k, 10.0)
+    finally:
+        if sim is not None:
+            stop(sim)
+        ctrl_rc = stop(ctrl, signal.SIGINT)
+        cap.close()
+    assert ctrl_rc == 0, (tmp_path / "ctrl.log").read_text()
+    return cap
+
+
+def test_acceleration_limits_lockstep_ends_holding_within_the_tolerances(ros_env, tmp_path):
+    cap = _run(ros_env, tmp_path, 12.0, ["-p", f"accel_max:=[{A_V}, {A_W}]"],
+               ["-p", "initial_pose:=[-0.8, 0.4, 2.6]",
+                "-p", f"linear_max_acceleration:={A_V}",
+                "-p", f"angular_max_acceleration:={A_W}"])
+    last = cap.msgs["odom"][-1].pose.pose
+    q = last.orientation
+    assert math.hypot(last.position.x, last.position.y) <= 0.01
+    assert abs(2.0 * math.atan2(q.z, q.w)) <= 0.01
+    data = [m.data for m in cap.msgs["controller_state"]]
+    tail = data[-100:]
+    assert all(d[MODE] == HOLDING for d in tail), [d[MODE] for d in tail]
+    assert all(d[V_X] == 0.0 and d[OMEGA] == 0.0 for d in tail)
+    T = 0.02
+    for a, b in zip(data, data[1:]):
+        assert abs(b[V_X] - a[V_X]) <= A_V * T * 1.05 + 1e-9
+        assert abs(b[OMEGA] - a[OMEGA]) <= A_W * T * 1.05 + 1e-9
+
+
+def test_a_robot_that_cannot_move_ends_failed_with_an_error(ros_env, tmp_path):
+    cap = _run(ros_env, tmp_path, 6.0, [],
+               ["-p", "initial_pose:=[0.0, 1.0, 0.0]", "-p", "mass:=1.6"],
+               {"/diagnostics": DiagnosticArray})
+    tail = [m.data for m in cap.msgs["controller_state"][-50:]]
+    assert all(d[MODE] == FAILED for d in tail), [d[MODE] for d in tail]
+    assert all(d[V_X] == 0.0 and d[OMEGA] == 0.0 for d in tail)
+    st = cap.msgs["/diagnostics"][-1].status[0]
+    assert st.level == DiagnosticStatus.ERROR, st
+    assert "no progress" in st.message
+    assert dict((kv.key, kv.value) for kv in st.values)["mode"] == "failed"
