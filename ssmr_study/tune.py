@@ -3,11 +3,15 @@
 ``ssmr_tune --params FILE --space SPACE.yaml --trials N --out DIR [--workers N | --scheduler
 ADDR]`` searches the parameters named in the space file (``NODE.NAME`` or ``NODE.NAME[i]``,
 a range, a log scale, a step, or choices) for the best objective over a set of runs (noise
-seeds x starting poses), by default the worst-case settle time, subject to constraints that
+seeds x starting poses, or drawn at random: ``runs: draw:``), by default the worst-case
+settle time, subject to constraints that
 every run must meet (by default: converged, the ICR between the axles, at rest at the end).
 It writes ``DIR/best.yaml``, a parameter file of both nodes ready for ``--params-file`` and
 ``ssmr_experiment --params``; ``DIR/trials.parquet`` (one row per trial),
-``DIR/runs.parquet`` (one row per run of every trial) and ``DIR/study.png``.
+``DIR/runs.parquet`` (one row per run of every trial) and ``DIR/study.png``. With ``runs:
+draw:`` each run is a goal, a start, a noise seed and a value of each ``vary`` parameter
+drawn from a seed, and ``--holdout N`` scores the best trial on a separate draw of N runs:
+``best.json`` and the trials table hold both scores (train and held-out).
 
 Constraints go to Optuna as constraint values (``Trial.set_constraint``, Optuna 5's form of
 ``constraints_func``), not as a penalty on the objective: the TPE then models the feasible
@@ -241,10 +245,13 @@ class Study:
     fixed: dict[str, Any] = field(default_factory=dict)
     duration: float = 10.0
     control_rate: float | None = None
+    draw: Draw | None = None  # runs drawn at random instead of the product of ``runs``
 
     def points(self) -> list[dict[str, Any]]:
         import itertools
 
+        if self.draw is not None:
+            return self.draw.points()
         names = [a.name for a in self.runs]
         return [dict(zip(names, c)) for c in itertools.product(*(a.values for a in self.runs))]
 
@@ -273,10 +280,12 @@ def run_axes(runs: Mapping[str, Any]) -> list[Axis]:
     """``runs:`` of the space file: ``seeds`` (N, or a list), ``starts`` (a list of poses, or
     a file), ``vary`` ({NODE.NAME: [values]}); the runs of a trial are their product."""
     axes = []
-    unknown = set(runs) - {"seeds", "starts", "vary", "duration", "control_rate"}
+    unknown = set(runs) - {"seeds", "starts", "vary", "duration", "control_rate", "draw"}
     if unknown:
         raise TuneError(f"runs: unknown field(s) {', '.join(sorted(unknown))} (known: seeds, "
-                        "starts, vary, duration, control_rate)")
+                        "starts, vary, draw, duration, control_rate)")
+    if runs.get("draw") is not None:
+        return axes  # drawn, not a product (parse_draw)
     for name, values in (runs.get("vary") or {}).items():
         axes.append(make_axis(name, values if isinstance(values, list) else [values], "runs.vary"))
     starts = runs.get("starts")
@@ -292,6 +301,81 @@ def run_axes(runs: Mapping[str, Any]) -> list[Axis]:
     return axes
 
 
+@dataclass(frozen=True)
+class Draw:
+    """``runs: draw:`` of the space file: ``n`` runs drawn from ``seed``, each a goal anywhere
+    (X, Y uniform in +-``goal_range`` m, any heading), a start ``start_distance`` = [lo, hi] m
+    from it at any heading, a noise seed, and one value of each ``vary`` parameter (uniform
+    among its values). Every trial gets the same draw (common random numbers: trials differ
+    by their parameters alone); ``--holdout N`` scores the best trial on another one."""
+
+    n: int
+    seed: int = 0
+    goal_range: float = 5.0
+    start_distance: tuple[float, float] = (0.03, 2.0)
+    vary: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+
+    def points(self) -> list[dict[str, Any]]:
+        import numpy as np
+
+        rng = np.random.default_rng(self.seed)
+        lo, hi = self.start_distance
+        out = []
+        for _ in range(self.n):
+            gx, gy = (float(v) for v in rng.uniform(-self.goal_range, self.goal_range, 2))
+            gth = float(rng.uniform(-math.pi, math.pi))
+            r = float(rng.uniform(lo, hi))
+            a = float(rng.uniform(-math.pi, math.pi))
+            p: dict[str, Any] = {
+                "ssmr_controller.goal": [gx, gy, gth],
+                "ssmr_sim.initial_pose": [gx + r * math.cos(a), gy + r * math.sin(a),
+                                          float(rng.uniform(-math.pi, math.pi))],
+                "ssmr_sim.seed": int(rng.integers(0, 2**31 - 1))}
+            for name, values in self.vary:
+                p[name] = plain(values[int(rng.integers(0, len(values)))])
+            out.append(p)
+        return out
+
+    def other(self, n: int) -> Draw:
+        """A separate draw of ``n`` runs (the held-out set): another seed, the same laws."""
+        return Draw(n, self.seed + 7919, self.goal_range, self.start_distance, self.vary)
+
+
+def parse_draw(runs: Mapping[str, Any]) -> Draw | None:
+    spec = runs.get("draw")
+    if spec is None:
+        return None
+    if not isinstance(spec, dict):
+        raise TuneError("runs.draw: expected {n: N, seed: S, goal_range: M, start_distance:"
+                        " [LO, HI]}")
+    unknown = set(spec) - {"n", "seed", "goal_range", "start_distance"}
+    if unknown:
+        raise TuneError(f"runs.draw: unknown field(s) {', '.join(sorted(unknown))} (known: n,"
+                        " seed, goal_range, start_distance)")
+    n, seed = spec.get("n"), spec.get("seed", 0)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise TuneError(f"runs.draw.n: expected an integer >= 1 (got {n!r})")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise TuneError(f"runs.draw.seed: expected an integer >= 0 (got {seed!r})")
+    gr = spec.get("goal_range", 5.0)
+    sd = spec.get("start_distance", [0.03, 2.0])
+    if isinstance(gr, bool) or not isinstance(gr, (int, float)) or not 0 <= gr <= 1e3:
+        raise TuneError(f"runs.draw.goal_range: expected a number in [0, 1000] m (got {gr!r})")
+    if (not isinstance(sd, list) or len(sd) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in sd)
+            or not 0 <= sd[0] <= sd[1] <= 1e3):
+        raise TuneError(f"runs.draw.start_distance: expected [LO, HI], 0 <= LO <= HI (m) (got"
+                        f" {sd!r})")
+    if runs.get("starts") is not None or runs.get("seeds") is not None:
+        raise TuneError("runs.draw draws the starts and noise seeds: no starts or seeds with it")
+    vary = []
+    for name, values in (runs.get("vary") or {}).items():
+        values = values if isinstance(values, list) else [values]
+        axis = make_axis(name, values, "runs.vary")  # checks the name and each value
+        vary.append((axis.name, tuple(axis.values)))
+    return Draw(n, seed, float(gr), (float(sd[0]), float(sd[1])), tuple(vary))
+
+
 @dataclass
 class TrialResult:
     """One told trial: a row of the trials table."""
@@ -303,6 +387,7 @@ class TrialResult:
     constraints: dict[str, float] = field(default_factory=dict)
     rows: list[dict[str, Any]] = field(default_factory=list)
     error: str | None = None
+    holdout: TrialResult | None = None  # the same parameters on the held-out draw
 
     @property
     def feasible(self) -> bool:
@@ -323,6 +408,10 @@ class TrialResult:
                 "max_icr_outside_fraction": worst("icr_outside_fraction"),
                 "max_rest_mean_abs_vx": worst("rest_mean_abs_vx"),
                 "max_rest_mean_abs_omega": worst("rest_mean_abs_omega"),
+                "holdout_value": None if self.holdout is None else self.holdout.value,
+                "holdout_feasible": None if self.holdout is None else self.holdout.feasible,
+                "holdout_converged_runs": None if self.holdout is None else sum(
+                    1 for r in self.holdout.rows if r.get("converged")),
                 "error": self.error}
 
 
@@ -436,6 +525,27 @@ def tune(study: Study, n_trials: int, run_one: RunOne, cluster: Cluster | InProc
     return out
 
 
+def score_holdout(study: Study, best: TrialResult, n: int, run_one: RunOne,
+                  cluster: Cluster | InProcess, batch: int | None = None) -> TrialResult:
+    """The best trial's parameters on a separate draw of ``n`` runs (not searched on)."""
+    if study.draw is None:
+        raise TuneError("--holdout needs runs drawn at random (runs: draw: in the space file)")
+    points = study.draw.other(n).points()
+    ov = study.overrides(best.params)
+    size = batch or auto_batch(len(points), cluster.n_workers or 1)
+    args = [(run_one, study.base, ov, points[s:s + size], study.duration, study.control_rate)
+            for s in range(0, len(points), size)]
+    starts = list(range(0, len(points), size))
+    got, error = {}, None
+    for i, rows, exc in cluster.map_unordered(run_batch, args):
+        if exc is not None:
+            error = f"a task failed: {type(exc).__name__}: {exc}"
+        else:
+            got[starts[i]] = rows
+    rows = None if error else [r for s in sorted(got) for r in got[s]]
+    return evaluate(study, best.number, best.params, rows, error)
+
+
 def importances(outcome: Outcome) -> dict[str, float] | None:
     """PED-ANOVA importances (Optuna's default evaluator; no scikit-learn), if computable."""
     import warnings
@@ -482,11 +592,21 @@ def write_outputs(study: Study, outcome: Outcome, out: Path, params: list[str], 
         text = params_yaml(full, node_sections(params), header)
         (out / "best.yaml").write_text(text)
         BaseParams.load([out / "best.yaml"]).build()  # it loads, as the nodes will
-        (out / "best.json").write_text(json.dumps(
-            {"trial": best.number, "value": best.value, "feasible": best.feasible,
-             "params": {k: plain(v) for k, v in best.params.items()},
-             "constraints": best.constraints, "objective": study.objective.label}, indent=2)
-            + "\n")
+        doc = {"trial": best.number, "value": best.value, "feasible": best.feasible,
+               "params": {k: plain(v) for k, v in best.params.items()},
+               "constraints": best.constraints, "objective": study.objective.label,
+               "train": {"value": best.value, "feasible": best.feasible,
+                         "runs": len(best.rows),
+                         "converged_runs": sum(1 for r in best.rows if r.get("converged"))}}
+        h = best.holdout
+        if h is not None:
+            doc["holdout"] = {"value": h.value, "feasible": h.feasible, "runs": len(h.rows),
+                              "converged_runs": sum(1 for r in h.rows if r.get("converged")),
+                              "constraints": h.constraints, "seed": study.draw.other(1).seed
+                              if study.draw is not None else None, "error": h.error}
+        (out / "best.json").write_text(json.dumps(doc, indent=2) + "\n")
+        if h is not None:
+            write_table(out / f"holdout_runs.{fmt}", h.rows, tail=("converged", "error"))
     from .sweep_plot import plot_study
 
     rows = [{"trial": t.number, "value": t.value, "feasible": t.feasible, "params": t.params}
@@ -530,6 +650,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, help="simulated seconds per run (space file, 10)")
     ap.add_argument("--control-rate", type=float, metavar="HZ")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.NAME=VALUE")
+    ap.add_argument("--holdout", type=int, default=0, metavar="N",
+                    help="score the best trial on a separate draw of N runs (runs: draw: in the"
+                         " space file); both scores go to best.json and the trials table")
     ap.add_argument("--batch", type=int, metavar="N", help="runs per task (auto)")
     ap.add_argument("--format", choices=("parquet", "csv"), default="parquet")
     ap.add_argument("--no-progress", action="store_true")
@@ -563,6 +686,9 @@ def main(argv: list[str] | None = None) -> int:
                            batch=args.batch, progress=not args.no_progress,
                            on_batch=lambda o: write_outputs(study, o, args.out, args.params,
                                                             args.format, command, False))
+            if args.holdout > 0 and outcome.best is not None and not outcome.interrupted:
+                outcome.best.holdout = score_holdout(study, outcome.best, args.holdout,
+                                                     run_point, cluster, args.batch)
         write_outputs(study, outcome, args.out, args.params, args.format, command, True)
     except SweepError as exc:
         print(f"ssmr_tune: {exc}", file=sys.stderr)
@@ -584,6 +710,11 @@ def main(argv: list[str] | None = None) -> int:
           + ("" if best.feasible else " (INFEASIBLE: no trial met every constraint)"))
     for k, v in best.params.items():
         print(f"  {k} = {json.dumps(plain(v))}")
+    if best.holdout is not None:
+        h = best.holdout
+        print(f"held out ({len(h.rows)} other runs): {study.objective.label} ="
+              f" {'-' if h.value is None else f'{h.value:.4g}'}"
+              + ("" if h.feasible else " (INFEASIBLE there)") + f"; train: {best.value:.4g}")
     print(f"best parameters: {args.out / 'best.yaml'}")
     if outcome.interrupted:
         print("ssmr_tune: interrupted: the outputs hold the trials done", file=sys.stderr)
@@ -621,7 +752,14 @@ def _study(args) -> Study:
     if args.starts is not None:
         runs["starts"] = read_starts(args.starts)
     axes = run_axes(runs)
+    draw = parse_draw(runs)
+    if args.holdout < 0 or (args.holdout and draw is None):
+        raise TuneError("--holdout N (>= 0) needs runs drawn at random: runs: draw: in the"
+                        " space file")
     tuned = {d.key for d in dims}
+    for name, _ in (draw.vary if draw else ()):
+        if parse_key(name) in tuned:
+            raise TuneError(f"{name} is both searched and varied over the runs")
     for a in axes:
         if a.key in tuned:
             raise TuneError(f"{a.key} is both searched and varied over the runs")
@@ -645,7 +783,7 @@ def _study(args) -> Study:
         fixed[str(k)] = v
     base = BaseParams.load(args.params)
     study = Study(base, dims, axes, objective, constraints, fixed, duration,
-                  None if rate is None else float(rate))
+                  None if rate is None else float(rate), draw)
     # The space's corners and the runs must be valid before any trial runs.
     study.base.build(fixed)
     for p in study.points():
