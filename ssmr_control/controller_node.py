@@ -241,6 +241,8 @@ class ControllerNode(Node):
         if not self._stopped:
             self._publish_cmd(0.0, 0.0, stamp)
             self._stopped = True
+            # accel_max ramps from what was sent last: the stop
+            self.stab.out = self.stab.out._replace(v_x=0.0, omega=0.0)
         self._last_stamp = None  # resume with a fresh oscillator and schedule
 
     def stop_robot(self) -> None:
