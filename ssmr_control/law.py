@@ -79,7 +79,7 @@ _SPENT = math.log(10.0)  # alpha tau past which the schedule (44) is within 10 %
 _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
-_REVERSAL = 0.3  # s: under accel_max, speeds the limits reverse within this (see braking_limits)
+_REVERSAL = 0.15  # s: under accel_max, speeds the limits stop within this (see braking_limits)
 
 
 # -- state -------------------------------------------------------------------------------------
@@ -272,7 +272,7 @@ def braking_limits(c: LawConsts, s: LawState, X: float, Y: float, x1: float, psi
     psi1))`` with ``x1`` the heading error and ``psi1`` the swing still planned, and to
     ``a _REVERSAL``, what the limits bring to rest within ``_REVERSAL`` (the sampled plan
     turns its command around within a few periods: from a faster command the robot falls
-    behind the plan; 0.2-0.45 s measured, 0.3 s best, docs/control_law.md). Aimed at
+    behind the plan; 0.15-0.45 s measured, docs/control_law.md). Aimed at
     what it can stop on, the law seldom asks for a change the limits cut (braking then
     keeps the plan; a cut command leaves it)."""
     v_max, omega_max = c.v_max, c.omega_max
