@@ -330,7 +330,8 @@ def main(argv: list[str] | None = None) -> int:
         heads.append(["progress check fires in the other conditions", f"{fp}/{tot}",
                       "0 (target)"])
     worst: list[str] = []
-    if args.plot and "stabilizer" in args.controllers and "turn-drive-turn" in args.controllers:
+    if str(args.plot) not in ("", ".") and "stabilizer" in args.controllers \
+            and "turn-drive-turn" in args.controllers:
         worst = plot_worst(rows, args.plot)
         print(f"\nworst runs plotted in {args.plot}: {', '.join(worst)}")
     for h in heads:

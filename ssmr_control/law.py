@@ -384,8 +384,9 @@ def _keep_progress(s: LawState, old: LawState) -> LawState:
 def _progress(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawState:
     """The progress check (Nav2's progress checker, on the error rather than the pose).
 
-    Progress: the distance to the goal shrank by ``progress_distance`` since the last
-    progress, or the heading error to the leg's heading (the aligning turn's, else the
+    Progress: the pose moved by ``progress_distance`` (or turned by ``progress_distance /
+    _PROGRESS_ARM`` rad) since the last progress, or the distance to the goal shrank by
+    ``progress_distance``, or the heading error to the leg's heading (the aligning turn's, else the
     goal's) by ``progress_distance / _PROGRESS_ARM`` rad (or by half their excess over the
     re-engage band, if less). None for ``progress_timeout``
     (counted by :func:`law_advance`): mode FAILED, at this pose. Inside the re-engage band
@@ -400,13 +401,20 @@ def _progress(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> La
     # tolerance, which odometry noise alone does not fake.
     need_d = min(c.prog_d, max(0.5 * (p_d - c.re_xy), 2.0 * c.tol_xy))
     need_y = min(c.prog_d / _PROGRESS_ARM, max(0.5 * (p_y - c.re_yaw), 2.0 * c.tol_yaw))
-    if near or p_t < 0.0 or d <= p_d - need_d or yaw <= p_y - need_y:
+    # Moving is progress too (Nav2's checker is on the pose alone): a robot that overshot
+    # or was thrown off is not stuck, and the law brings it back.
+    moved = (math.hypot(X - s.fx, Y - s.fy) >= c.prog_d
+             or abs(wrap(theta - s.fth)) >= c.prog_d / _PROGRESS_ARM)
+    fx, fy, fth = s.fx, s.fy, s.fth
+    if (near or p_t < 0.0 or moved or d <= p_d - need_d or yaw <= p_y - need_y):
         p_d, p_y, p_t = d, yaw, 0.0
+        fx, fy, fth = X, Y, theta
     elif p_t >= c.prog_t - 1e-9:
         mode = FAILED
+        fx, fy, fth = X, Y, theta
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
-                    s.g20, s.lgx, s.lgy, s.lgth, mode, s.fresh, s.outside, p_d, p_y, p_t, X, Y,
-                    theta)
+                    s.g20, s.lgx, s.lgy, s.lgth, mode, s.fresh, s.outside, p_d, p_y, p_t, fx, fy,
+                    fth)
 
 
 @jitable
