@@ -4,7 +4,8 @@
   same ``accel_max`` in the controller, the robot ends holding within 1 cm and 0.01 rad,
   and no command changed by more than ``a T`` from one sample to the next;
 * with ``mass: 1.6`` the robot cannot move: the controller ends in mode ``failed``,
-  commanding zero, and ``/diagnostics`` says ERROR with the reason.
+  commanding zero, and ``/diagnostics`` says ERROR with the reason; a ``progress_timeout``
+  shorter than two odometry periods is refused.
 """
 
 import math
@@ -25,7 +26,7 @@ MODE, V_X, OMEGA = (STATE_FIELDS.index(k) for k in ("mode", "v_x", "omega"))
 A_V, A_W = 2.5, 3.2
 
 
-def _run(ros_env, tmp_path, duration, ctrl_args, sim_args, extra_topics=None):
+def _run(ros_env, tmp_path, duration, ctrl_args, sim_args, extra_topics=None, during=None):
     cap = Capture({"odom": Odometry, "controller_state": Float64MultiArray,
                    **(extra_topics or {})})
     ctrl = start("ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG,
@@ -47,6 +48,8 @@ def _run(ros_env, tmp_path, duration, ctrl_args, sim_args, extra_topics=None):
             # /diagnostics comes at 1 Hz (wall clock): wait for one after the run.
             k = len(cap.msgs["/diagnostics"])
             assert cap.wait_for(lambda: len(cap.msgs["/diagnostics"]) > k, 10.0)
+        if during is not None:
+            during(cap)  # the controller still up, its odometry period measured
     finally:
         if sim is not None:
             stop(sim)
@@ -75,10 +78,28 @@ def test_acceleration_limits_lockstep_ends_holding_within_the_tolerances(ros_env
         assert abs(b[OMEGA] - a[OMEGA]) <= A_W * T * 1.05 + 1e-9
 
 
+def _short_timeout_refused(cap):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    client = AsyncParameterClient(cap.node, "ssmr_controller")
+    assert client.wait_for_services(30)
+
+    def call(value):
+        fut = client.set_parameters([Parameter("progress_timeout", value=value)])
+        assert cap.wait_for(fut.done, 30)
+        return fut.result().results[0]
+
+    res = call(0.03)  # 50 Hz odometry: two periods are 0.04 s
+    assert not res.successful and "progress_timeout" in res.reason and "0.04" in res.reason
+    assert call(3.0).successful
+
+
 def test_a_robot_that_cannot_move_ends_failed_with_an_error(ros_env, tmp_path):
+    """Also: progress_timeout shorter than two (measured) odometry periods is refused."""
     cap = _run(ros_env, tmp_path, 6.0, [],
                ["-p", "initial_pose:=[0.0, 1.0, 0.0]", "-p", "mass:=1.6"],
-               {"/diagnostics": DiagnosticArray})
+               {"/diagnostics": DiagnosticArray}, during=_short_timeout_refused)
     tail = [m.data for m in cap.msgs["controller_state"][-50:]]
     assert all(d[MODE] == FAILED for d in tail), [d[MODE] for d in tail]
     assert all(d[V_X] == 0.0 and d[OMEGA] == 0.0 for d in tail)
