@@ -207,10 +207,12 @@ class ControllerNode(Node):
 
     def _check_progress_timeout(self, params) -> SetParametersResult:
         """On-set callback: ``progress_timeout`` of at least two odometry periods (measured)."""
-        new = {p.name: p.value for p in params}
+        value = {p.name: p.value for p in params}.get("progress_timeout", 0.0)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return SetParametersResult(successful=True)  # the guard refuses it, and says why
         try:
-            check_progress_timeout(float(new.get("progress_timeout", 0.0)), self._period_est)
-        except (TypeError, ValueError) as exc:  # ParameterError is a ValueError
+            check_progress_timeout(float(value), self._period_est)
+        except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
