@@ -344,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             "headlines": heads, "goals": args.goals, "seeds": args.seeds, "seed": args.seed,
             "wall_s": wall, "duration_s": DURATION, "conditions": {n: conds[n] for n in names},
             "required": REQUIRED, "table": table, "worst_plotted": worst, "scenarios": scen,
-            "runs": rows}, indent=1) + "\n")
+            "runs": rows}, separators=(",", ":")) + "\n")
     return 0
 
 
