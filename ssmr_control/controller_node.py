@@ -59,8 +59,8 @@ from ssmr_ros.params import Listened, ParameterGuard
 from ssmr_ros.shutdown import POLL, init_ros
 from ssmr_ros.viz import goal_markers
 
-from .params import CONTROLLER_SPEC, ControllerParams
-from .stabilizer import MODE_NAMES, Stabilizer
+from .params import CONTROLLER_SPEC, ControllerParams, check_progress_timeout
+from .stabilizer import FAILED, MODE_NAMES, PROGRESS_FAILED, Stabilizer
 
 #: Elements of ``controller_state.data``, in order (also in ``layout.dim[0].label``).
 STATE_FIELDS = (
@@ -156,6 +156,7 @@ class ControllerNode(Node):
         # Added after the guard's callback, so called before it (rclpy calls the last added
         # first): a goal too far is refused before the guard takes the change.
         self.add_on_set_parameters_callback(self._check_goal_distance)
+        self.add_on_set_parameters_callback(self._check_progress_timeout)
         self.add_post_set_parameters_callback(self._goal_set)
 
         # Real time: the newest command only; lock-step: every one, for a recorder.
@@ -264,6 +265,17 @@ class ControllerNode(Node):
         self.get_logger().warning(f"refused: {reason}")
         return SetParametersResult(successful=False, reason=reason)
 
+    def _check_progress_timeout(self, params) -> SetParametersResult:
+        """On-set callback: ``progress_timeout`` of at least two odometry periods (measured)."""
+        value = {p.name: p.value for p in params}.get("progress_timeout", 0.0)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return SetParametersResult(successful=True)  # the guard refuses it, and says why
+        try:
+            check_progress_timeout(float(value), self._period_est)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
     def _goal_set(self, params) -> None:
         """Post-set callback: a goal was accepted; with no pose yet, it is checked later."""
         if any(p.name == "goal" for p in params):
@@ -291,6 +303,8 @@ class ControllerNode(Node):
         if not self._stopped:
             self._publish_cmd(0.0, 0.0, stamp)
             self._stopped = True
+            # accel_max ramps from what was sent last: the stop
+            self.stab.out = self.stab.out._replace(v_x=0.0, omega=0.0)
         self._last_stamp = None  # resume with a fresh oscillator and schedule
 
     def stop_robot(self) -> None:
@@ -430,6 +444,8 @@ class ControllerNode(Node):
             level, text = DiagnosticStatus.WARN, "no recent odometry: stopped"
         elif not self.enabled:
             level, text = DiagnosticStatus.OK, "disabled"
+        elif self.stab.mode == FAILED:
+            level, text = DiagnosticStatus.ERROR, PROGRESS_FAILED.format(self.params.obj)
         else:
             level, text = DiagnosticStatus.OK, MODE_NAMES[self.stab.mode]
         out = self.stab.out
