@@ -26,7 +26,7 @@ import numpy as np
 SOURCE = Path(__file__).resolve().with_name("paper_loop.c")
 CFLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-std=c11", "-D_GNU_SOURCE",
           "-shared", "-fPIC")
-NCOL = 20
+NCOL = 21  # closed_loop.COLUMNS
 
 
 def compiler() -> str | None:
@@ -68,13 +68,13 @@ class CLoop:
                          lc.xi02, lc.scaling, lc.v_max, lc.omega_max], dtype=np.float64)
 
     def call(self, args: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """The loop alone: fills ``rows`` ((n + 1) x 20, C order) and returns it."""
+        """The loop alone: fills ``rows`` ((n + 1) x NCOL, C order) and returns it."""
         if self._fn(args.ctypes.data, rows.ctypes.data) != 0:
             raise ValueError("paper_loop refused its arguments")
         return rows
 
     def run(self, ctrl, sim, duration: float, rate: float) -> np.ndarray:
-        """The rows ``(n + 1, 20)`` of ``duration`` s at ``rate`` Hz."""
+        """The rows ``(n + 1, NCOL)`` of ``duration`` s at ``rate`` Hz."""
         n = int(round(duration * rate))
         a = self.args(ctrl, sim, n, rate)
         return self.call(a, np.empty((n + 1, NCOL), dtype=np.float64))

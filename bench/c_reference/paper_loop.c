@@ -20,7 +20,7 @@
  */
 #include <math.h>
 
-#define NCOL 20
+#define NCOL 21
 
 typedef struct {
   double gx, gy, gth, gamma, rho, k1, k2, e1, e2, e3, a1, a2, p01, p02, xi01, xi02;
@@ -285,6 +285,7 @@ static void run(const LawConsts *lc, const PlantConsts *pc, PlantVec ps, long n,
     r[6] = ps.omega; r[7] = cmd.v_x; r[8] = cmd.omega; r[9] = cmd.kappa; r[10] = cmd.s;
     r[11] = cmd.z1; r[12] = cmd.z2; r[13] = cmd.z3; r[14] = cmd.psi1; r[15] = cmd.psi2;
     r[16] = cmd.xi1; r[17] = cmd.xi2; r[18] = cmd.u_omega; r[19] = cmd.tau_s;
+    r[20] = 0.0; /* mode: TRACKING, the paper's law has no other (no hold, no progress check) */
     if (k == n) break;
     law_advance(&st, T);
     for (int j = 0; j < substeps; j++) kinematic_step(pc, &ps, cmd.v_x, cmd.omega, dt);
