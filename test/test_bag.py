@@ -345,6 +345,7 @@ def test_run_data_from_bag_is_the_run(tmp_path, sim):
     assert br.control_rate == pytest.approx(RATE)
 
 
+@pytest.mark.slow
 def test_header_stamps(tmp_path, sim, capsys):
     """A run recorded on the wall clock at 1/3 speed: header stamps (the default) give the
     run's own times, receive stamps the recorder's."""

@@ -219,6 +219,7 @@ def test_old_key_directories_are_pruned(tmp_path):
     assert left == sorted(["other", "ssmr-current"] + [f"ssmr-{k:016x}" for k in range(5, 12)])
 
 
+@pytest.mark.slow
 @needs_numba
 def test_a_function_without_a_source_file_compiles_without_a_cache():
     out = _python("""

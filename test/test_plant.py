@@ -33,6 +33,7 @@ def test_moreau_step_satisfies_the_inclusion(seed):
     assert _force(v, pts, -1) - 1e-9 <= need <= _force(v, pts, +1) + 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(12))
 def test_exact_flow_matches_fine_tanh_integration(seed):
     rng = random.Random(1000 + seed)

@@ -63,6 +63,7 @@ def _field(m, name):
     return v
 
 
+@pytest.mark.slow
 @examples(300)
 @given(m=odometry(), odom_frame=frames, base_frame=frames)
 @example(m=Odometry(), odom_frame="odom", base_frame="base_link")  # a zero quaternion

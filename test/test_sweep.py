@@ -307,6 +307,7 @@ def test_another_sweep_in_the_same_directory_is_refused(tmp_path):
                  "ssmr_controller.k1=4"]) == 0
 
 
+@pytest.mark.slow
 def test_plot_of_a_metric_over_one_or_two_parameters(tmp_path, reference):
     assert main([*SMALL, "--out", str(tmp_path), "--workers", "0"]) == 0
     assert main(["plot", str(tmp_path), "--metric", "final_position_error", "--x", "gamma"]) == 0

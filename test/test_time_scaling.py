@@ -1,6 +1,7 @@
 """Time scaling (49)-(52): a saturated run, re-timed by tau_s, is the unsaturated run."""
 
 import numpy as np
+import pytest
 
 from ssmr_control.params import ControllerParams
 from ssmr_control.stabilizer import Stabilizer
@@ -21,6 +22,7 @@ def _unicycle_run(p, T, duration):
     return np.array(rows)
 
 
+@pytest.mark.slow
 def test_saturated_run_retimed_matches_unsaturated():
     T = 1e-4
     free = _unicycle_run(ControllerParams(gamma=1e9), T, 3.0)
