@@ -73,3 +73,34 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "ros_env" in item.fixturenames:
             item.add_marker(pytest.mark.ros)
+        if "cli" in item.fixturenames:
+            item.add_marker(pytest.mark.cli)
+
+
+# -- the real ros2 CLI (test/ros2cli.py), shared by the files that drive the package with it ---
+@pytest.fixture(scope="session")
+def cli():
+    """The real ``ros2`` (``SSMR_ROS2CLI``, else a ``ros2`` on PATH; else the test skips)."""
+    from ros2cli import find_cli
+
+    return find_cli()
+
+
+@pytest.fixture(scope="session")
+def ws(cli, tmp_path_factory):
+    """A colcon workspace with this package built and installed: once per worker."""
+    from ros2cli import build_workspace
+
+    ws = tmp_path_factory.mktemp("ros2cli_ws")
+    build_workspace(cli, ws)
+    return ws
+
+
+@pytest.fixture
+def ros2(cli, ws, ros_env, tmp_path):
+    """A shell session of one test: the workspace sourced, the test's own ROS domain."""
+    from ros2cli import Session
+
+    s = Session(cli, ws, ros_env, tmp_path)
+    yield s
+    s.close()

@@ -10,28 +10,8 @@ import socket
 import pytest
 from foxglove_client import Client
 
-from ros2cli import Session, build_workspace, find_cli
-
 SHARE = "$(ros2 pkg prefix ssmr_stabilizer)/share/ssmr_stabilizer"
 
-
-@pytest.fixture(scope="module")
-def cli():
-    return find_cli()
-
-
-@pytest.fixture(scope="module")
-def ws(cli, tmp_path_factory):
-    ws = tmp_path_factory.mktemp("viewers_ws")
-    build_workspace(cli, ws)
-    return ws
-
-
-@pytest.fixture
-def ros2(cli, ws, ros_env, tmp_path):
-    s = Session(cli, ws, ros_env, tmp_path)
-    yield s
-    s.close()
 
 
 def _free_port() -> int:

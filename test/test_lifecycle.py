@@ -10,33 +10,13 @@ from __future__ import annotations
 import math
 import re
 
-import pytest
-
 from conftest import release_domain, unique_domain_id  # noqa: F401 - the ros_env fixture's
-from ros2cli import Session, build_workspace, find_cli
+from ros2cli import Session
 from rosproc import Capture
 
 SHARE = "$(ros2 pkg prefix ssmr_stabilizer)/share/ssmr_stabilizer"
 NODE = "/ssmr_controller"
 
-
-@pytest.fixture(scope="module")
-def cli():
-    return find_cli()
-
-
-@pytest.fixture(scope="module")
-def ws(cli, tmp_path_factory):
-    ws = tmp_path_factory.mktemp("lifecycle_ws")
-    build_workspace(cli, ws)
-    return ws
-
-
-@pytest.fixture
-def ros2(cli, ws, ros_env, tmp_path):
-    s = Session(cli, ws, ros_env, tmp_path)
-    yield s
-    s.close()
 
 
 def lifecycle_state(s: Session) -> str:

@@ -13,31 +13,13 @@ from pathlib import Path
 import pytest
 
 from conftest import release_domain, unique_domain_id
-from ros2cli import Session, build_workspace, find_cli
+from ros2cli import Session
 
 pytestmark = [pytest.mark.ros, pytest.mark.cli]
 
 SHARE = "$(ros2 pkg prefix ssmr_stabilizer)/share/ssmr_stabilizer"
 LAUNCH_TIMEOUT = 300  # s: a lock-step launch on a busy 2-core machine
 
-
-@pytest.fixture(scope="session")
-def cli():
-    return find_cli()
-
-
-@pytest.fixture(scope="session")
-def ws(cli, tmp_path_factory):
-    ws = tmp_path_factory.mktemp("ros2cli_ws")
-    build_workspace(cli, ws)
-    return ws
-
-
-@pytest.fixture
-def ros2(cli, ws, ros_env, tmp_path):
-    s = Session(cli, ws, ros_env, tmp_path)
-    yield s
-    s.close()
 
 
 def read_bag(path: Path):
