@@ -52,8 +52,6 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
 
 import bench_peers as bp  # noqa: E402
 
@@ -213,8 +211,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--push-at", type=float, default=15.0, help="0: no push runs")
     ap.add_argument("--reuse-peers", type=Path, default=None, metavar="FILE")
     ap.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "robustness.json")
-    ap.add_argument("--plot", type=Path, default=ROOT / "docs" / "img" / "robustness_worst.png")
+    ap.add_argument("--plot", type=Path, default=None,
+                    help="the worst runs' figure (docs/img/robustness_worst.png; with --quick,"
+                         " beside the JSON)")
+    ap.add_argument("--quick", action="store_true",
+                    help="4 goals, 1 noise seed (bench/run_all.py's modest run)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.goals, args.seeds = 4, 1
+    if args.plot is None:
+        args.plot = (args.json.with_suffix(".png") if args.quick
+                     else ROOT / "docs" / "img" / "robustness_worst.png")
     conds = conditions()
     names = args.conditions or list(conds)
     for n in names:
