@@ -15,12 +15,14 @@ import sys
 import time
 from pathlib import Path
 
+from patience import patience
+
 DASK = str(Path(sys.executable).with_name("dask"))
 
 
 def wait_until(cond, timeout: float, step: float = 0.02) -> bool:
     """Poll ``cond`` until it holds or ``timeout`` s pass; the last answer."""
-    end = time.monotonic() + timeout
+    end = time.monotonic() + patience(timeout)
     while time.monotonic() < end:
         if cond():
             return True
@@ -46,7 +48,7 @@ def live_members(pgid: int) -> list[int]:
 
 def end(proc: subprocess.Popen, timeout: float = 20.0) -> None:
     """SIGTERM to ``proc``'s session, SIGKILL after ``timeout``."""
-    for sig, wait in ((signal.SIGTERM, timeout), (signal.SIGKILL, 10.0)):
+    for sig, wait in ((signal.SIGTERM, patience(timeout)), (signal.SIGKILL, patience(10.0))):
         if proc.poll() is not None and not live_members(proc.pid):
             return
         try:
@@ -90,8 +92,8 @@ class DaskProcesses:
                 self.workers.append(p)
             from distributed import Client
 
-            self.client = Client(self.address, timeout=60)
-            self.client.wait_for_workers(workers, timeout=120)
+            self.client = Client(self.address, timeout=patience(60))
+            self.client.wait_for_workers(workers, timeout=patience(120))
         except BaseException:
             self.close()
             raise

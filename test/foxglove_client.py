@@ -15,6 +15,8 @@ import struct
 import threading
 import time
 
+from patience import patience
+
 # What foxglove-sdk 0.30.3 serves (it answers "foxglove.websocket.v1" with HTTP 400).
 SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA = 0x01  # binary opcode of a message on a subscription
@@ -103,7 +105,7 @@ class Client:
             await ws.close()
 
     def wait_for(self, cond, timeout: float) -> bool:
-        end = time.monotonic() + timeout
+        end = time.monotonic() + patience(timeout)
         while time.monotonic() < end:
             if self.error is not None:
                 raise self.error

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from patience import patience
 
 from ssmr_common.procs import stop_group
 
@@ -188,7 +189,7 @@ class Session:
 
     def run(self, command: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
         return subprocess.run(self.cli.bash(self.ws, command), env=self.env, text=True,
-                              capture_output=True, timeout=timeout)
+                              capture_output=True, timeout=patience(timeout))
 
     def start(self, command: str, name: str) -> subprocess.Popen:
         """``command`` in the background, its own process group, output in ``name``.log."""
@@ -203,8 +204,9 @@ class Session:
         return next(log for p, log in self.procs if p is proc).read_text(errors="replace")
 
     def wait_for(self, cond, timeout: float, poll: float = 0.2):
-        """Poll ``cond()`` until it is truthy (returned) or ``timeout`` s passed (its last value)."""
-        end = time.monotonic() + timeout
+        """Poll ``cond()`` until it is truthy (returned) or ``patience(timeout)`` s passed
+        (its last value)."""
+        end = time.monotonic() + patience(timeout)
         while True:
             value = cond()
             if value or time.monotonic() > end:
@@ -213,7 +215,7 @@ class Session:
 
     def stop(self, proc: subprocess.Popen, timeout: float = 20.0) -> int:
         """SIGINT to its group (Ctrl-C), wait; SIGKILL if it hangs. Its exit code."""
-        return stop_group(proc, timeout=timeout)
+        return stop_group(proc, timeout=patience(timeout))
 
     def close(self) -> None:
         for proc, _ in self.procs:

@@ -9,6 +9,8 @@ import threading
 import time
 from pathlib import Path
 
+from patience import patience
+
 from ssmr_common.procs import start_module, stop_group
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,7 +23,7 @@ def start(module: str, *args: str, env: dict, log: Path | None = None) -> subpro
 
 def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 20.0) -> int:
     """Signal ``proc``, wait, kill if it hangs; returns its exit code."""
-    return stop_group(proc, sig, timeout)
+    return stop_group(proc, sig, patience(timeout))
 
 
 class Capture:
@@ -58,7 +60,8 @@ class Capture:
             typ, name, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
 
     def wait_for(self, cond, timeout: float) -> bool:
-        end = time.monotonic() + timeout
+        """Poll ``cond()`` until true, up to ``patience(timeout)`` s; its last value."""
+        end = time.monotonic() + patience(timeout)
         while time.monotonic() < end:
             if cond():
                 return True

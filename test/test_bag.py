@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from patience import patience
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -322,7 +323,7 @@ def test_cli_process_exit_codes(tmp_path):
     """As an executable: exit code 1, one line on stderr, no traceback."""
     (tmp_path / "text.txt").write_text("hello\n")
     p = subprocess.run([sys.executable, "-m", "ssmr_bag.cli", "report", str(tmp_path / "text.txt")],
-                       capture_output=True, text=True, cwd=ROOT, timeout=60)
+                       capture_output=True, text=True, cwd=ROOT, timeout=patience(60))
     assert p.returncode == 1 and "Traceback" not in p.stderr
     assert p.stderr.strip().count("\n") == 0 and "not a rosbag2 bag" in p.stderr
 

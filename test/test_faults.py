@@ -7,6 +7,7 @@ import time
 import pytest
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
+from patience import patience
 from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool
 
@@ -71,7 +72,7 @@ class Rig:
         # ...then restart it (disable: one stop; enable) and forget the probes: the stop is
         # the last of them on cmd_vel; on controller_state they are told by their pose.
         enable = self.cap.node.create_client(SetBool, "ssmr_controller/enable")
-        assert enable.wait_for_service(30)
+        assert enable.wait_for_service(patience(30))
         for on in (False, True):
             future = enable.call_async(SetBool.Request(data=on))
             assert self.cap.wait_for(future.done, 30) and future.result().success

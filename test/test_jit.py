@@ -11,6 +11,7 @@ import sys
 import textwrap
 
 import pytest
+from patience import patience
 
 from ssmr_common import jit
 
@@ -24,7 +25,7 @@ def _python(code: str, env: dict | None = None, cwd=None) -> str:
     e = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     e.update(env or {})
     r = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=e, cwd=cwd or ROOT,
-                       capture_output=True, text=True, timeout=600)
+                       capture_output=True, text=True, timeout=patience(600))
     assert r.returncode == 0, r.stdout + r.stderr
     return r.stdout
 

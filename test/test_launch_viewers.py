@@ -9,6 +9,7 @@ import socket
 
 import pytest
 from foxglove_client import Client
+from patience import patience
 
 SHARE = "$(ros2 pkg prefix ssmr_stabilizer)/share/ssmr_stabilizer"
 
@@ -35,7 +36,7 @@ def test_launch_foxglove_serves_the_live_view(ros2):
     client = Client(port, ["/ssmr/tf", "/ssmr/scene"])
     try:
         assert client.wait_for(lambda: client.msgs["/ssmr/tf"], 120), ros2.log(launch)
-        assert launch.wait(180) == 0, ros2.log(launch)
+        assert launch.wait(patience(180)) == 0, ros2.log(launch)
     finally:
         client.close()
     out = ros2.log(launch)

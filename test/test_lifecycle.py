@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 import re
 
+from patience import patience
+
 from conftest import release_domain, unique_domain_id  # noqa: F401 - the ros_env fixture's
 from ros2cli import Session
 from rosproc import Capture
@@ -106,7 +108,7 @@ def test_managed_controller_configure_activate_deactivate_cleanup_shutdown(ros2)
         assert "Transitioning successful" in lifecycle_set(ros2, "configure")
 
         assert "Transitioning successful" in lifecycle_set(ros2, "shutdown")
-        assert ctrl.wait(30) == 0, ros2.log(ctrl)  # finalized: the process ends by itself
+        assert ctrl.wait(patience(30)) == 0, ros2.log(ctrl)  # finalized: the process ends by itself
         assert "Traceback" not in ros2.log(ctrl)
         assert ros2.stop(sim) == 0
     finally:

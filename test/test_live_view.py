@@ -10,6 +10,7 @@ import socket
 
 import pytest
 from foxglove_client import Client
+from patience import patience
 from rosbags.highlevel import AnyReader
 
 from ssmr_live.view import CHANNELS, FIELDS
@@ -60,7 +61,7 @@ def test_pose_and_scene_arrive_decode_and_agree_with_the_bag(tmp_path, ros_env):
         procs.append(start("ssmr_control.controller_node", "--ros-args", "--params-file",
                            str(CONFIG), "-p", "lockstep:=true", "-p", "odom_timeout:=10.0",
                            env=ros_env, log=tmp_path / "ctrl.log"))
-        assert sim.wait(180) == 0, sim_log.read_text()
+        assert sim.wait(patience(180)) == 0, sim_log.read_text()
         assert f"live view (Foxglove WebSocket) on port {port}" in sim_log.read_text()
         published = int(re.search(r"(\d+) odometry", sim_log.read_text()).group(1))
         # The server sends in order: once the last pose is here, so is everything before.
@@ -136,7 +137,7 @@ def test_a_port_in_use_is_one_line_and_exit_2(tmp_path, ros_env):
                   "-p", "publish_tf:=false",
                   env=ros_env, log=tmp_path / "sim.log")
         try:
-            code = p.wait(60)
+            code = p.wait(patience(60))
         finally:
             stop(p)
     out = (tmp_path / "sim.log").read_text()
@@ -165,7 +166,7 @@ def test_ssmr_experiment_plays_the_run_on_the_live_view(tmp_path):
         assert client.wait_for(lambda: len(client.msgs["/ssmr/tf"]) >= len(rows), 120), \
             (tmp_path / "exp.log").read_text()
         client.close()  # the viewer leaves: the playback ends
-        assert p.wait(60) == 0, (tmp_path / "exp.log").read_text()
+        assert p.wait(patience(60)) == 0, (tmp_path / "exp.log").read_text()
     finally:
         if client is not None:
             client.close()
@@ -195,7 +196,7 @@ def test_demo_and_experiment_refuse_a_port_in_use_before_running(tmp_path, modul
         p = start(module, *args, "--out", str(tmp_path / "out"), "--foxglove", str(port),
                   env=None, log=tmp_path / "log")
         try:
-            code = p.wait(120)
+            code = p.wait(patience(120))
         finally:
             stop(p)
     out = (tmp_path / "log").read_text()

@@ -1,6 +1,7 @@
 """Two robots in two namespaces, each a simulator and a controller, do not interfere."""
 
 from nav_msgs.msg import Odometry
+from patience import patience
 
 from conftest import ROOT
 from rosproc import Capture, start, stop
@@ -22,7 +23,7 @@ def test_two_robots_in_two_namespaces(ros_env, tmp_path):
                                "wait_subscribers:=2", env=ros_env,
                                log=tmp_path / f"{ns}_sim.log"))
         for sim in procs[1::2]:
-            assert sim.wait(timeout=90) == 0
+            assert sim.wait(timeout=patience(90)) == 0
         # Acknowledged before the simulators left; our callbacks may still be behind.
         assert cap.wait_for(lambda: all(len(v) >= 1001 for v in cap.msgs.values()), 30)
     finally:

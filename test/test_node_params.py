@@ -4,6 +4,7 @@ import math
 
 import pytest
 import rclpy
+from patience import patience
 from rclpy.parameter import Parameter
 
 from ssmr_control.controller_node import ControllerNode
@@ -143,7 +144,7 @@ def _run_node(module, *args, env):
     import sys
 
     return subprocess.run([sys.executable, "-m", module, *args], env=env, capture_output=True,
-                          text=True, timeout=60)
+                          text=True, timeout=patience(60))
 
 
 @pytest.mark.parametrize("module", ["ssmr_control.controller_node", "ssmr_sim.sim_node"])

@@ -13,6 +13,7 @@ import signal
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
+from patience import patience
 from std_msgs.msg import Float64MultiArray
 
 from ssmr_control.controller_node import STATE_FIELDS
@@ -39,7 +40,7 @@ def _run(ros_env, tmp_path, duration, ctrl_args, sim_args, extra_topics=None, du
                     "-p", "lockstep:=true", "-p", f"duration:={duration}",
                     "-p", "wait_subscribers:=2", *sim_args,
                     env=ros_env, log=tmp_path / "sim.log")
-        assert sim.wait(timeout=120) == 0, (tmp_path / "sim.log").read_text()
+        assert sim.wait(timeout=patience(120)) == 0, (tmp_path / "sim.log").read_text()
         n = round(duration * 50) + 1
         assert cap.wait_for(lambda: len(cap.msgs["odom"]) >= n
                             and len(cap.msgs["controller_state"]) >= n, 20.0), (

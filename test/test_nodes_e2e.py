@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+from patience import patience
 from visualization_msgs.msg import MarkerArray
 
 from ssmr_control.params import ControllerParams
@@ -42,7 +43,7 @@ def run_lockstep(env, tmp_path, duration, *extra):
                 *extra,
                 env=env, log=tmp_path / "sim.log")
     try:
-        sim_rc = sim.wait(timeout=60 + 3 * duration)
+        sim_rc = sim.wait(timeout=patience(60 + 3 * duration))
         # The simulator left once every reader acknowledged the last odometry; our reader's
         # callbacks may still be behind.
         n = round(duration * 2000) + 1

@@ -10,6 +10,7 @@ import signal
 
 import pytest
 from nav_msgs.msg import Odometry
+from patience import patience
 from std_msgs.msg import Float64MultiArray
 
 from ssmr_control.controller_node import STATE_FIELDS
@@ -40,7 +41,7 @@ def test_minitracker_lockstep_ends_holding_within_the_tolerances(name, ros_env, 
                     "-p", "lockstep:=true", "-p", f"duration:={DURATION}",
                     "-p", "wait_subscribers:=2", "-p", f"initial_pose:={pose}",
                     env=ros_env, log=tmp_path / "sim.log")
-        assert sim.wait(timeout=120) == 0, (tmp_path / "sim.log").read_text()
+        assert sim.wait(timeout=patience(120)) == 0, (tmp_path / "sim.log").read_text()
         n = round(DURATION * 50) + 1
         assert cap.wait_for(lambda: len(cap.msgs["odom"]) >= n
                             and len(cap.msgs["controller_state"]) >= n, 20.0), (

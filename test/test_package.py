@@ -9,6 +9,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from patience import patience
 
 from conftest import ROOT
 
@@ -60,7 +61,7 @@ def colcon_ws(tmp_path_factory):
             (src / f).write_bytes((ROOT / f).read_bytes())
     env = dict(os.environ, AMENT_PREFIX_PATH=str(VENV_BIN.parent))
     r = subprocess.run([str(VENV_BIN / "colcon"), "build", "--base-paths", "src"], cwd=ws,
-                       env=env, capture_output=True, text=True, timeout=300)
+                       env=env, capture_output=True, text=True, timeout=patience(300))
     assert r.returncode == 0, r.stdout + r.stderr
     return ws
 
@@ -98,7 +99,7 @@ def test_installed_executable_runs_from_the_install_space(colcon_ws):
                            capture_output=True, text=True, check=True).stdout
     assert str(site) in where
     r = subprocess.run([str(exe), "--ros-args", "-p", "gamma:=-1.0"], env=env, cwd=colcon_ws,
-                       capture_output=True, text=True, timeout=60)
+                       capture_output=True, text=True, timeout=patience(60))
     assert r.returncode == 2
     assert "'gamma'" in r.stderr and "> 0" in r.stderr
 
@@ -108,7 +109,7 @@ def test_colcon_test_runs_the_suite(colcon_ws):
     env = dict(os.environ, AMENT_PREFIX_PATH=str(VENV_BIN.parent))
     r = subprocess.run([str(VENV_BIN / "colcon"), "test", "--base-paths", "src",
                         "--pytest-args", "-k", "test_params or test_transform"],
-                       cwd=colcon_ws, env=env, capture_output=True, text=True, timeout=300)
+                       cwd=colcon_ws, env=env, capture_output=True, text=True, timeout=patience(300))
     assert r.returncode == 0, r.stdout + r.stderr
     r = subprocess.run([str(VENV_BIN / "colcon"), "test-result", "--all"], cwd=colcon_ws,
                        env=env, capture_output=True, text=True)

@@ -7,6 +7,7 @@ import time
 import pytest
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+from patience import patience
 
 from conftest import ROOT
 from rosproc import Capture, start, stop
@@ -203,7 +204,7 @@ def test_lockstep_without_controller_stops_the_robot_and_finishes(ros_env, tmp_p
         stop(ctrl, signal.SIGKILL)
         # Free-runs to the end in real time (3 s); then waits up to 10 s for the dead
         # controller's reader to acknowledge the last odometry.
-        assert sim.wait(timeout=60) == 0
+        assert sim.wait(timeout=patience(60)) == 0
         # Our reader acknowledged everything before the simulator left; its callbacks may
         # still be behind.
         assert cap.wait_for(lambda: stamp_of(cap.msgs["odom"][-1]) >= 3.0 - 1e-9, 30)

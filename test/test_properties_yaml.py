@@ -24,6 +24,7 @@ import pytest
 import yaml
 from hypothesis import example, given
 from hypothesis import strategies as st
+from patience import patience
 
 from ssmr_control.params import CONTROLLER_SPEC
 from ssmr_sim.params import SIM_SPEC
@@ -140,7 +141,7 @@ def test_experiment_executable(data, tmp_path_factory):
     path.write_bytes(data)
     p = subprocess.run([sys.executable, "-m", "ssmr_study.experiment", "--params", str(path),
                         "--duration", "0.01", "--no-plot", "--out", str(path.parent / "run")],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+                       capture_output=True, text=True, cwd=ROOT, timeout=patience(120))
     assert p.returncode in (0, 2), p.stderr
     if p.returncode == 2:
         one_line_of_ours(p.stderr, "ssmr_experiment")
@@ -176,7 +177,7 @@ def run_node(module: str, prog: str, data: bytes, env: dict) -> None:
                     time.sleep(0.05)
                 if started:
                     os.killpg(proc.pid, signal.SIGINT)
-                rc = proc.wait(60)
+                rc = proc.wait(patience(60))
             finally:
                 if proc.poll() is None:
                     os.killpg(proc.pid, signal.SIGKILL)

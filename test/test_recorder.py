@@ -14,6 +14,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from patience import patience
 from rosbags.highlevel import AnyReader
 
 from ssmr_bag import cli as bagcli
@@ -38,7 +39,7 @@ def procs():
     for p in started:
         if p.poll() is None:
             p.kill()
-            p.communicate(timeout=10)
+            p.communicate(timeout=patience(10))
 
 
 def start(procs, env, module, *args):
@@ -53,7 +54,7 @@ def finish(p, timeout=30.0):
         out, err = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         p.kill()
-        out, err = p.communicate(timeout=10)
+        out, err = p.communicate(timeout=patience(10))
         pytest.fail(f"process did not end in {timeout} s: {err[-2000:]}")
     return p.returncode, out, err
 

@@ -12,6 +12,7 @@ import re
 import signal
 
 from nav_msgs.msg import Odometry
+from patience import patience
 from rosbags.highlevel import AnyReader
 
 from conftest import ROOT
@@ -46,7 +47,7 @@ def test_the_simulator_waits_for_the_recorder_not_for_any_reader(tmp_path, ros_e
                      "-p", "lockstep:=true", "-p", "odom_timeout:=10.0", env=ros_env,
                      log=tmp_path / "ctrl.log")
         procs.append(ctrl)
-        assert sim.wait(180) == 0, sim_log.read_text()
+        assert sim.wait(patience(180)) == 0, sim_log.read_text()
         published = int(re.search(r"(\d+) odometry", sim_log.read_text()).group(1))
         assert stop(rec, signal.SIGINT) == 0, (tmp_path / "rec.log").read_text()
         assert stop(ctrl, signal.SIGINT) == 0

@@ -7,7 +7,7 @@ PATH (``test/ros2cli.py``). Without either, every test here skips and says how t
 
 from __future__ import annotations
 
-import re
+import math
 from pathlib import Path
 
 import pytest
@@ -107,9 +107,22 @@ def test_realtime_launch_in_a_namespace_records_from_the_first_message(ros2, tmp
     assert odom[0][1].pose.pose.position.y == pytest.approx(1.0, abs=0.01)  # config start (noisy)
     assert "/robot1/cmd_vel" in msgs and "/robot1/markers" in msgs
     assert "/clock" not in msgs  # a namespaced simulator leaves the global /clock alone
-    # the first command answers the first odometry: the controller was there from the start
-    out = r.stdout + r.stderr
-    assert re.search(r"151 odometry, 1[45]\d commands", out), out[-3000:]
+    # The controller was there from the start: its first sample is of an odometry message
+    # of the first half second. (Its reader keeps the newest pose only, so a busy machine
+    # may hand it the second or third; how many commands reach the simulator in real time
+    # depends on the load, and is not asserted.)
+    state = msgs["/robot1/controller_state"]
+    labels = state[0][1].layout.dim[0].label.split(",")
+    x1, x2 = (state[0][1].data[labels.index(k)] for k in ("x1", "x2"))
+
+    def x12(m):  # (21)-(22) of the pose, the goal at the origin (minitracker.yaml)
+        p, q = m.pose.pose.position, m.pose.pose.orientation
+        yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+        return yaw, math.cos(yaw) * p.x + math.sin(yaw) * p.y
+
+    first = [k for k, (_, m) in enumerate(odom[:25])
+             if x12(m) == (pytest.approx(x1, abs=1e-9), pytest.approx(x2, abs=1e-9))]
+    assert first, (x1, x2, [x12(m) for _, m in odom[:5]])
 
 
 def test_two_robots_launch(ros2, tmp_path):

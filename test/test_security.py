@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import pytest
+from patience import patience
 
 from conftest import ROOT
 
@@ -21,7 +22,7 @@ def test_enforced_security_without_keys_refuses_to_start(ros_env, tmp_path, modu
     env = dict(ros_env, ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY="Enforce",
                ROS_SECURITY_KEYSTORE=str(tmp_path / "keystore"))
     p = subprocess.run([sys.executable, "-m", module, "--ros-args", "--enclave", "/ssmr/x"],
-                       env=env, cwd=ROOT, capture_output=True, text=True, timeout=60)
+                       env=env, cwd=ROOT, capture_output=True, text=True, timeout=patience(60))
     assert p.returncode == 2, p.stdout + p.stderr
     assert "Traceback" not in p.stderr
     lines = [x for x in p.stderr.splitlines() if x.strip()]

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+from patience import patience
 
 from ssmr_study.experiment import load_params, main, simulate
 from ssmr_study.results import read_table
@@ -141,7 +142,7 @@ def test_bad_sweep_values_are_refused_before_anything_runs(tmp_path):
         "print(json.dumps([out, [m for m in ('distributed', 'dask', 'pyarrow', 'optuna')"
         " if m in sys.modules]]))\n")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                       timeout=120)
+                       timeout=patience(120))
     codes, imported = json.loads(r.stdout.strip().splitlines()[-1])
     assert codes == [2] * len(cases), r.stderr
     assert imported == []
@@ -160,7 +161,7 @@ def test_a_single_run_imports_no_sweep_machinery():
             "print([m for m in ('distributed', 'dask', 'pyarrow', 'optuna', 'tqdm')"
             " if m in sys.modules])\n")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                       timeout=60)
+                       timeout=patience(60))
     assert r.stdout.strip() == "[]", r.stderr
 
 
@@ -209,7 +210,7 @@ def test_csv_table_reads_back_equal(tmp_path, reference):
 @pytest.mark.dask
 def test_scheduler_and_worker_processes_give_the_local_results(tmp_path, processes, reference):
     p = cli(*SMALL, "--out", str(tmp_path), "--scheduler", processes.address)
-    out, err = p.communicate(timeout=180)
+    out, err = p.communicate(timeout=patience(180))
     assert p.returncode == 0, err
     assert rows_of(tmp_path) == reference["small"]
 
@@ -228,7 +229,7 @@ def test_a_worker_killed_mid_sweep_loses_no_result(tmp_path, reference):
             p.stderr.read() if p.poll() is not None else "no task on the victim"
         os.kill(pids[victim], signal.SIGKILL)
         running, partial = p.poll() is None, n_rows(tmp_path / "out")
-        out, err = p.communicate(timeout=300)
+        out, err = p.communicate(timeout=patience(300))
         assert p.returncode == 0, err
         assert running and partial < LONG_RUNS  # killed in the middle of the sweep
         assert wait_until(lambda: cluster.n_workers() == 1, 60)
@@ -253,7 +254,7 @@ def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, r
         # the first rows can show in a burst, and 40 plain-Python runs take some 10 s).
         assert wait_until(lambda: n_rows(out) >= 1 or p.poll() is not None, 180)
         os.killpg(p.pid, signal.SIGINT)
-        _, err = p.communicate(timeout=120)
+        _, err = p.communicate(timeout=patience(120))
     finally:
         if p.poll() is None:
             p.kill()
@@ -265,7 +266,7 @@ def test_an_interrupted_sweep_resumes_without_running_anything_twice(tmp_path, r
     done = len(first)
     assert 1 <= done < LONG_RUNS
     p = cli(*args, compiled=True)
-    _, err = p.communicate(timeout=300)
+    _, err = p.communicate(timeout=patience(300))
     assert p.returncode == 0, err
     assert f"resuming: {done} of {LONG_RUNS} runs already in" in err
     assert f"{LONG_RUNS - done} to run" in err
@@ -284,7 +285,7 @@ def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes
         # the first rows can show in a burst, and 40 plain-Python runs take some 10 s).
         assert wait_until(lambda: n_rows(out) >= 1 or p.poll() is not None, 180)
         os.kill(p.pid, signal.SIGKILL)
-        p.communicate(timeout=60)
+        p.communicate(timeout=patience(60))
     finally:
         if p.poll() is None:
             p.kill()
@@ -292,7 +293,7 @@ def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes
     done = len(rows_of(out))  # readable after a kill -9
     assert 1 <= done < LONG_RUNS
     p = cli(*args)
-    _, err = p.communicate(timeout=300)
+    _, err = p.communicate(timeout=patience(300))
     assert p.returncode == 0, err
     assert f"resuming: {done} of {LONG_RUNS}" in err
     assert rows_of(out) == reference["slow"]
@@ -301,7 +302,7 @@ def test_a_killed_client_leaves_a_readable_table_and_resumes(tmp_path, processes
 def test_another_sweep_in_the_same_directory_is_refused(tmp_path):
     assert main([*SMALL, "--out", str(tmp_path), "--workers", "0"]) == 0
     p = cli(*SMALL, "--out", str(tmp_path), "--workers", "0", "--set", "ssmr_controller.k1=4")
-    _, err = p.communicate(timeout=120)
+    _, err = p.communicate(timeout=patience(120))
     assert p.returncode == 2 and "holds another sweep" in err and "ssmr_controller.k1" in err
     assert main([*SMALL, "--out", str(tmp_path), "--workers", "0", "--overwrite", "--set",
                  "ssmr_controller.k1=4"]) == 0
