@@ -7,12 +7,15 @@ PATH (``test/ros2cli.py``). Without either, every test here skips and says how t
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import pytest
 
-from conftest import release_domain, unique_domain_id
+from ssmr_common.angles import yaw_from_quaternion
+from ssmr_control.stabilizer import Stabilizer
+from ssmr_study.experiment import load_params
+
+from conftest import ROOT, release_domain, unique_domain_id
 from ros2cli import Session
 
 pytestmark = [pytest.mark.ros, pytest.mark.cli]
@@ -107,22 +110,22 @@ def test_realtime_launch_in_a_namespace_records_from_the_first_message(ros2, tmp
     assert odom[0][1].pose.pose.position.y == pytest.approx(1.0, abs=0.01)  # config start (noisy)
     assert "/robot1/cmd_vel" in msgs and "/robot1/markers" in msgs
     assert "/clock" not in msgs  # a namespaced simulator leaves the global /clock alone
-    # The controller was there from the start: its first sample is of an odometry message
-    # of the first half second. (Its reader keeps the newest pose only, so a busy machine
-    # may hand it the second or third; how many commands reach the simulator in real time
-    # depends on the load, and is not asserted.)
-    state = msgs["/robot1/controller_state"]
-    labels = state[0][1].layout.dim[0].label.split(",")
-    x1, x2 = (state[0][1].data[labels.index(k)] for k in ("x1", "x2"))
+    # The controller was there from the start: its first sample is its answer to one of the
+    # first half second's odometry messages (the core, given each of them, says which). Its
+    # reader keeps the newest pose only, so a busy machine may hand it the second or third;
+    # how many commands reach the simulator in real time depends on the load: not asserted.
+    ctrl, _ = load_params([str(ROOT / "config" / "minitracker.yaml")])
+    labels = msgs["/robot1/controller_state"][0][1].layout.dim[0].label.split(",")
+    got = msgs["/robot1/controller_state"][0][1].data
+    got = [got[labels.index(k)] for k in ("x1", "x2", "x3")]
 
-    def x12(m):  # (21)-(22) of the pose, the goal at the origin (minitracker.yaml)
+    def answer(m):
         p, q = m.pose.pose.position, m.pose.pose.orientation
-        yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-        return yaw, math.cos(yaw) * p.x + math.sin(yaw) * p.y
+        out = Stabilizer(ctrl).compute(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w), 0.02)
+        return [out.x1, out.x2, out.x3]
 
-    first = [k for k, (_, m) in enumerate(odom[:25])
-             if x12(m) == (pytest.approx(x1, abs=1e-9), pytest.approx(x2, abs=1e-9))]
-    assert first, (x1, x2, [x12(m) for _, m in odom[:5]])
+    first = [k for k, (_, m) in enumerate(odom[:25]) if answer(m) == pytest.approx(got, abs=1e-9)]
+    assert first, (got, [answer(m) for _, m in odom[:3]])
 
 
 def test_two_robots_launch(ros2, tmp_path):
