@@ -13,7 +13,9 @@ scenario on the same plant, driver and noise, through ``ssmr_study.experiment.si
   second is Nav2's velocity smoother default) with the stabilizer's ``accel_max`` set to them;
 * ``accel 1/6, accel_max +20%``, ``accel 2.5/3.2, accel_max +20%``: the same limits, the
   stabilizer told 20 % looser ones (a user who got them slightly wrong);
-* ``lag``: 50 ms command delay + 20 ms odometry delay;
+* ``lag``: 50 ms command delay + 20 ms odometry delay, the stabilizer's ``latency`` set to
+  their sum (as ``accel_max`` is set to the limits); ``latency unset``: the same lag, and the
+  stabilizer not told;
 * ``noise x3``: odometry noise three times minitracker.yaml's;
 * ``20 Hz``: odometry (and control) at 20 Hz;
 * ``slippery``: lateral friction mu halved;
@@ -29,7 +31,8 @@ second run per scenario (stabilizer and turn-drive-turn, first noise seed) pushe
 0.2 m sideways at ``--push-at`` s and asks that it is back within 1 cm and 0.01 rad in 5 s.
 
     nice .venv/bin/python bench/bench_robustness.py [--goals 32] [--seeds 4] [--workers 2]
-        [--conditions ...] [--controllers ...] [--reuse-peers FILE] [--json FILE] [--plot DIR]
+        [--conditions ...] [--controllers ...] [--set ssmr_controller.NAME=VALUE]
+        [--reuse-peers FILE] [--json FILE] [--plot DIR]
 
 ``--reuse-peers FILE``: take the peers' runs from an earlier JSON with the same scenarios
 (the peers do not change when the stabilizer does). Prints the table and writes the JSON
@@ -50,6 +53,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,6 +67,9 @@ MINITRACKER = ROOT / "config" / "minitracker.yaml"
 CONTROLLERS = ("stabilizer", "turn-drive-turn", "graceful", "polar")
 DURATION = 25.0  # s
 STUCK = "stuck (mass 1.6)"
+
+
+LAG = {"ssmr_sim.cmd_delay": 0.05, "ssmr_sim.odom_delay": 0.02}  # s
 
 
 def _accel(a_v: float, a_w: float, told: float) -> dict[str, Any]:
@@ -84,7 +91,8 @@ def conditions() -> dict[str, dict[str, Any]]:
         "accel 2.5/3.2": _accel(2.5, 3.2, 1.0),
         "accel 1/6, accel_max +20%": _accel(1.0, 6.0, 1.2),
         "accel 2.5/3.2, accel_max +20%": _accel(2.5, 3.2, 1.2),
-        "lag 50+20 ms": {"ssmr_sim.cmd_delay": 0.05, "ssmr_sim.odom_delay": 0.02},
+        "lag 50+20 ms": {**LAG, "ssmr_controller.latency": 0.07},
+        "lag 50+20 ms, latency unset": LAG,
         "noise x3": _noise(3.0),
         "20 Hz odometry": {"ssmr_sim.odom_rate": 20.0},
         "slippery (mu/2)": {"ssmr_sim.mu": [0.5 * m for m in sim.mu]},
@@ -209,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
     ap.add_argument("--conditions", nargs="+", default=None, metavar="NAME")
     ap.add_argument("--push-at", type=float, default=15.0, help="0: no push runs")
+    ap.add_argument("--set", action="append", default=[], metavar="ssmr_controller.NAME=VALUE",
+                    help="a stabilizer setting for every condition that does not set it itself")
     ap.add_argument("--reuse-peers", type=Path, default=None, metavar="FILE")
     ap.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "robustness.json")
     ap.add_argument("--plot", type=Path, default=None,
@@ -223,6 +233,12 @@ def main(argv: list[str] | None = None) -> int:
         args.plot = (args.json.with_suffix(".png") if args.quick
                      else ROOT / "docs" / "img" / "robustness_worst.png")
     conds = conditions()
+    for kv in args.set:  # the stabilizer's own settings, under every condition that leaves them
+        key, _, value = kv.partition("=")
+        if not key.startswith("ssmr_controller.") or not value:
+            ap.error(f"--set: want ssmr_controller.NAME=VALUE (got {kv!r})")
+        for cond in conds.values():
+            cond.setdefault(key, yaml.safe_load(value))
     names = args.conditions or list(conds)
     for n in names:
         if n not in conds:

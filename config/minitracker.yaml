@@ -30,6 +30,7 @@
                                  # velocity smoother or a ramping driver, set the drive stack's limits here.
     progress_timeout: 3.0        # s: no progress this long (the error not 2 cm smaller, or 0.2 rad): stop, mode
     progress_distance: 0.02      # m  'failed', diagnostics ERROR (a blocked or stalled robot)
+    latency: 0.0                 # s: a lag beyond the 20 ms these gains were tuned with (docs/control_law.md)
 /**/ssmr_sim:
   ros__parameters:
     initial_pose: [0.0, 1.0, 0.0]

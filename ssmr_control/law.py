@@ -46,6 +46,8 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
   schedule is spent, where a sweep at amplitude eps would only chatter).
 * ``accel_max``: the command changes by at most ``a T`` per sample; the time scaling slows
   so that the state follows the command sent (:func:`accel_limit`).
+* ``latency``: the law acts on the pose carried ``latency`` ahead by the last command
+  (:func:`ahead`), the pose that the command it computes will meet (a Smith predictor).
 * ``progress_timeout`` / ``progress_distance``: a progress check (:func:`_progress`); no
   progress for that long: mode FAILED, zero command until a new goal, a reset or a push.
 * ``goal_tolerance`` / ``reengage_tolerance``: a goal checker with hysteresis. Inside the
@@ -287,7 +289,7 @@ def braking_limits(c: LawConsts, s: LawState, X: float, Y: float, x1: float, psi
                      c.a2, c.p01, c.p02, c.xi01, c.xi02, c.scaling, v_max, omega_max,
                      c.sampled, c.z3_bandwidth, c.from_error, c.deadband, c.rotation_tol,
                      c.holds, c.tol_xy, c.tol_yaw, c.re_xy, c.re_yaw, c.acc_v, c.acc_w,
-                     c.prog_d, c.prog_t)
+                     c.prog_d, c.prog_t, c.lat)
 
 
 @jitable
@@ -303,6 +305,20 @@ def ramp_down(c: LawConsts, prev: Command, period: float) -> tuple[float, float]
     return v, w
 
 
+@jitable
+def ahead(X: float, Y: float, theta: float, v_x: float, omega: float,
+          t: float) -> tuple[float, float, float]:
+    """The pose after ``t`` s at constant ``(v_x, omega)``: (1) with ``v_y = 0``, exactly
+    (an arc; a line where ``omega`` is 0). ``latency`` acts on it: the pose is ``t`` old when
+    it arrives, and the command reaches the wheels later still, so the law is given the pose
+    the command will act on, as the last command (still driving the robot) carries it."""
+    th = theta + omega * t
+    if abs(omega * t) < 1e-9:
+        return X + v_x * t * math.cos(theta), Y + v_x * t * math.sin(theta), th
+    r = v_x / omega
+    return X + r * (math.sin(th) - math.sin(theta)), Y - r * (math.cos(th) - math.cos(theta)), th
+
+
 # -- one sample ------------------------------------------------------------------------------
 @jitable(inline=True)  # once per step, large NamedTuples: see ssmr_common.jit
 def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
@@ -310,6 +326,8 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
     """The command for the pose ``(X, Y, theta)`` (odom frame) at state ``s``; ``prev`` is the
     last sample's command. ``period`` is the hold time expected for this command (only the
     sampled-data law uses it; <= 0: unknown, the paper's law as sampled)."""
+    if c.lat > 0.0:
+        X, Y, theta = ahead(X, Y, theta, prev.v_x, prev.omega, c.lat)
     if s.mode == FAILED:
         if prev.v_x != 0.0 or prev.omega != 0.0:  # still braking: it stops where it stops
             s = _failed_at(s, X, Y, theta)

@@ -57,6 +57,7 @@ class LawConsts(NamedTuple):
     acc_w: float  # accel_max[1] (rad/s^2), 0 = none
     prog_d: float  # progress_distance (m)
     prog_t: float  # progress_timeout (s), 0 = no progress check
+    lat: float  # latency (s), 0 = none
 
 
 class LawState(NamedTuple):
@@ -133,4 +134,4 @@ def law_consts(p: ControllerParams) -> LawConsts:
         float(p.initial_rotation_tolerance), bool(p.holds), float(p.goal_tolerance[0]),
         float(p.goal_tolerance[1]), float(p.reengage_tolerance[0]),
         float(p.reengage_tolerance[1]), float(p.accel_max[0]), float(p.accel_max[1]),
-        float(p.progress_distance), float(p.progress_timeout))
+        float(p.progress_distance), float(p.progress_timeout), float(p.latency))

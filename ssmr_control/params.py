@@ -72,6 +72,10 @@ CONTROLLER_SPEC = Spec([
           " progress for this long (s) stops the robot in mode 'failed' (diagnostics ERROR)"
           " until a new goal, a reset or a push out of reengage_tolerance; at least two"
           " odometry periods; 0 = off", lo=0.0, hi=1e4),
+    Param("latency", 0.0, "the delay from a pose to the effect of the command computed from"
+          " it (s): the odometry's age plus the command's way to the wheels; the law acts on"
+          " the pose predicted that far ahead with the last command (a Smith predictor,"
+          " unicycle kinematics (1) with v_y = 0); 0 = none", lo=0.0, hi=1.0),
     # Node-level parameters (the shell): ignored by the pure core.
     Param("stamped", False, "publish geometry_msgs/TwistStamped instead of Twist",
           read_only=True),
@@ -119,6 +123,7 @@ class ControllerParams:
     accel_max: tuple[float, float] = (0.0, 0.0)
     progress_distance: float = 0.02
     progress_timeout: float = 0.0
+    latency: float = 0.0
 
     @property
     def holds(self) -> bool:

@@ -48,6 +48,9 @@ CASES = {
                                "ssmr_sim.odom_delay": 0.03,
                                "ssmr_sim.linear_max_acceleration": 1.0,
                                "ssmr_sim.angular_max_acceleration": 20.0}, 4.0, None, ()),
+    "minitracker, lag, latency": (
+        ["minitracker.yaml"], {"ssmr_sim.cmd_delay": 0.05, "ssmr_sim.odom_delay": 0.02,
+                               "ssmr_controller.latency": 0.07}, 6.0, None, ()),
     "kinematic Moreau, 100 Hz, continuous law with a dead band": (
         ["paper_gamma8.yaml"], {"ssmr_sim.coulomb_step": "moreau",
                                 "ssmr_controller.z3_deadband": 0.01}, 1.0, 100.0, ()),
@@ -79,6 +82,7 @@ def test_the_paper_configs_switch_every_extension_off(name):
     ctrl, _ = load_params([str(CFG / name)])
     assert not ctrl.psi0_from_error and not ctrl.holds
     assert ctrl.z3_deadband == 0.0 and ctrl.initial_rotation_tolerance == 0.0
+    assert ctrl.accel_max == (0.0, 0.0) and ctrl.latency == 0.0
     c = law_consts(ctrl)
     s = law_reset(c)
     assert not s.fresh and (s.xi1, s.xi2) == ctrl.xi0 and (s.g10, s.g20) == ctrl.psi0
