@@ -39,9 +39,10 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
   goal farther than the align radius), the law first runs toward a goal at the current
   position facing the goal (or facing away from it, whichever turns less): a pure rotation
   (aligning); then toward the goal's position, still facing it (approaching); within the
-  approach radius, toward the goal itself (tracking). The chained form moves a heading
-  change far from the goal along an arc around it; turned first, the rest is a drive and a
-  final turn.
+  approach radius, toward the goal itself (tracking). Already facing the goal (or away from
+  it) with the goal's heading farther off than the tolerance, it starts with the approach.
+  The chained form moves a heading change far from the goal along an arc around it; turned
+  first, the rest is a drive and a final turn.
 * ``z3_deadband``: the z3 loop (33) acts on ``z3`` outside ``[-d, d]`` only (doubled once the
   schedule is spent, where a sweep at amplitude eps would only chatter).
 * ``accel_max``: the command changes by at most ``a T`` per sample; the time scaling slows
@@ -168,6 +169,11 @@ def _start(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawSt
         turn = bearing if abs(bearing) <= 0.5 * math.pi else wrap(bearing + math.pi)
         if abs(turn) > c.rotation_tol:
             mode, lgx, lgy, lgth = ALIGNING, X, Y, theta + turn
+        elif (abs(wrap(c.gth - theta - turn)) > c.rotation_tol
+              and math.hypot(c.gx - X, c.gy - Y) > approach_radius(c)):
+            # Facing it already, the goal's heading far off: drive there first, then turn
+            # (in one sweep the law would swing the robot round on the way).
+            mode, lgx, lgy, lgth = APPROACHING, c.gx, c.gy, theta + turn
     return _fit(c, _with(s, mode, lgx, lgy, lgth, False, 0), X, Y, theta)
 
 

@@ -458,9 +458,11 @@ def best_trial(trials: Sequence[TrialResult], direction: str) -> TrialResult | N
 
 def tune(study: Study, n_trials: int, run_one: RunOne, cluster: Cluster | InProcess, *,
          seed: int = 0, parallel: int = 4, startup_trials: int = 10, batch: int | None = None,
-         progress: bool = True, on_batch=None) -> Outcome:
+         progress: bool = True, on_batch=None, first: Mapping[str, Any] | None = None) -> Outcome:
     """Run ``n_trials`` trials, ``parallel`` at a time (see the module doc on determinism).
 
+    ``first``: the values of trial 0 (``{dim name: value}``, e.g. :func:`current_values`),
+    so that the search starts from them and its best is never worse on the training runs.
     ``on_batch(outcome)`` is called after each told batch (to write the tables)."""
     import optuna
 
@@ -468,6 +470,8 @@ def tune(study: Study, n_trials: int, run_one: RunOne, cluster: Cluster | InProc
     sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=startup_trials)
     ostudy = optuna.create_study(direction=study.objective.direction, sampler=sampler)
     dists = {d.name: d.distribution() for d in study.dims}
+    if first is not None:
+        ostudy.enqueue_trial(dict(first))
     points = study.points()
     from tqdm import tqdm
 
@@ -525,6 +529,26 @@ def tune(study: Study, n_trials: int, run_one: RunOne, cluster: Cluster | InProc
     return out
 
 
+def current_values(study: Study) -> dict[str, Any]:
+    """The value each searched dimension has in the ``--params`` files (or the spec's
+    default); TuneError if one lies outside its range in the space."""
+    full = study.base.full(study.fixed)
+    out: dict[str, Any] = {}
+    for d in study.dims:
+        v = full[d.key.node][d.key.name]
+        if d.key.index is not None:
+            v = v[d.key.index]
+        if d.choices is not None:
+            if v not in d.choices:
+                raise TuneError(f"--from-params: {d.name} = {v!r} is not one of the space's"
+                                f" choices {list(d.choices)}")
+        elif not d.low <= v <= d.high:
+            raise TuneError(f"--from-params: {d.name} = {v!r} is outside the space's range"
+                            f" [{d.low}, {d.high}]")
+        out[d.name] = v
+    return out
+
+
 def score_holdout(study: Study, best: TrialResult, n: int, run_one: RunOne,
                   cluster: Cluster | InProcess, batch: int | None = None) -> TrialResult:
     """The best trial's parameters on a separate draw of ``n`` runs (not searched on)."""
@@ -561,6 +585,12 @@ def importances(outcome: Outcome) -> dict[str, float] | None:
             return dict(optuna.importance.get_param_importances(ostudy))
     except (ValueError, RuntimeError, ZeroDivisionError):
         return None
+
+
+def _score(t: TrialResult) -> dict[str, Any]:
+    return {"value": t.value, "feasible": t.feasible, "runs": len(t.rows),
+            "converged_runs": sum(1 for r in t.rows if r.get("converged")),
+            "constraints": t.constraints, "error": t.error}
 
 
 def write_outputs(study: Study, outcome: Outcome, out: Path, params: list[str], fmt: str,
@@ -604,6 +634,11 @@ def write_outputs(study: Study, outcome: Outcome, out: Path, params: list[str], 
                               "converged_runs": sum(1 for r in h.rows if r.get("converged")),
                               "constraints": h.constraints, "seed": study.draw.other(1).seed
                               if study.draw is not None else None, "error": h.error}
+        start = outcome.trials[0] if outcome.trials and outcome.trials[0].holdout else None
+        if start is not None and start is not best:
+            doc["from_params"] = {  # trial 0 (--from-params): the config's own values
+                "params": {k: plain(v) for k, v in start.params.items()},
+                "train": _score(start), "holdout": _score(start.holdout)}
         (out / "best.json").write_text(json.dumps(doc, indent=2) + "\n")
         if h is not None:
             write_table(out / f"holdout_runs.{fmt}", h.rows, tail=("converged", "error"))
@@ -653,6 +688,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--holdout", type=int, default=0, metavar="N",
                     help="score the best trial on a separate draw of N runs (runs: draw: in the"
                          " space file); both scores go to best.json and the trials table")
+    ap.add_argument("--from-params", action="store_true",
+                    help="trial 0 takes the searched parameters' values from --params, so"
+                         " that the search starts from the config and its best is no worse"
+                         " on the training runs")
     ap.add_argument("--batch", type=int, metavar="N", help="runs per task (auto)")
     ap.add_argument("--format", choices=("parquet", "csv"), default="parquet")
     ap.add_argument("--no-progress", action="store_true")
@@ -666,6 +705,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         check_metrics(study, run_point)
+        first = current_values(study) if args.from_params else None
     except TuneError as exc:
         print(f"ssmr_tune: {exc}", file=sys.stderr)
         return 2
@@ -683,12 +723,17 @@ def main(argv: list[str] | None = None) -> int:
               else Cluster(args.workers, args.scheduler)) as cluster:
             outcome = tune(study, args.trials, run_point, cluster, seed=args.seed,
                            parallel=args.parallel, startup_trials=args.startup_trials,
-                           batch=args.batch, progress=not args.no_progress,
+                           batch=args.batch, progress=not args.no_progress, first=first,
                            on_batch=lambda o: write_outputs(study, o, args.out, args.params,
                                                             args.format, command, False))
             if args.holdout > 0 and outcome.best is not None and not outcome.interrupted:
                 outcome.best.holdout = score_holdout(study, outcome.best, args.holdout,
                                                      run_point, cluster, args.batch)
+                start = outcome.trials[0] if first is not None else None
+                if start is not None and start is not outcome.best and start.state == "COMPLETE":
+                    # Did the search beat the config on runs it did not see?
+                    start.holdout = score_holdout(study, start, args.holdout, run_point,
+                                                  cluster, args.batch)
         write_outputs(study, outcome, args.out, args.params, args.format, command, True)
     except SweepError as exc:
         print(f"ssmr_tune: {exc}", file=sys.stderr)
@@ -710,6 +755,13 @@ def main(argv: list[str] | None = None) -> int:
           + ("" if best.feasible else " (INFEASIBLE: no trial met every constraint)"))
     for k, v in best.params.items():
         print(f"  {k} = {json.dumps(plain(v))}")
+    start = outcome.trials[0]
+    if start.holdout is not None and start is not best and start.value is not None:
+        h = start.holdout
+        print(f"trial 0 (--from-params): train {start.value:.4g}"
+              + ("" if start.feasible else " (INFEASIBLE)") + ", held out "
+              + ("-" if h.value is None else f"{h.value:.4g}")
+              + ("" if h.feasible else " (INFEASIBLE there)"))
     if best.holdout is not None:
         h = best.holdout
         print(f"held out ({len(h.rows)} other runs): {study.objective.label} ="

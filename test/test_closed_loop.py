@@ -137,6 +137,25 @@ def test_minitracker_turns_approaches_turns_and_holds_at_rest():
     assert pos[-1] <= 0.01 and yaw[-1] <= 0.01
 
 
+def test_facing_the_goal_with_its_heading_far_off_it_drives_there_then_turns():
+    # bench_robustness.py's scenario 2: the goal straight behind (no initial turn), its
+    # heading 1.7 rad from the robot's; in one sweep the law drove 2.13 m for a 1.25 m move.
+    goal = [-0.9030739758453166, 1.1324522582790744, 1.3421704739884612]
+    start = [0.23915823555377314, 0.6207017003695883, -0.36506508328324516]
+    ctrl, sim = load_params([MINI], {"ssmr_controller.goal": goal,
+                                     "ssmr_sim.initial_pose": start})
+    rows, modes = _modes(ctrl, sim, 25.0)
+    assert modes[0] == APPROACHING and not np.any(modes == ALIGNING)
+    first = [int(np.argmax(modes == m)) for m in (APPROACHING, TRACKING, HOLDING)]
+    assert first == sorted(first) and modes[-1] == HOLDING
+    c = closed_loop.COLUMNS
+    path = np.hypot(np.diff(rows[:, c.index("X")]), np.diff(rows[:, c.index("Y")])).sum()
+    d0 = math.hypot(goal[0] - start[0], goal[1] - start[1])
+    assert path <= 1.1 * d0, (path, d0)
+    pos, yaw = _errors(rows, ctrl.goal)
+    assert pos[-1] <= 0.01 and yaw[-1] <= 0.01
+
+
 def test_pushed_out_of_the_hold_it_comes_back_within_5_s():
     ctrl, sim = load_params([MINI], {"ssmr_sim.initial_pose": [0.3, 0.0, 0.0]})
     rows, modes = _modes(ctrl, sim, 16.0, pushes=((8.0, 0.0, 0.2),))

@@ -3,6 +3,8 @@
 * a draw is a function of its seed: the same seed gives the same goals, starts, noise seeds
   and robot conditions (vary); the held-out draw is another;
 * bad draw sections are refused before anything runs, in one line;
+* ``--from-params``: trial 0 is the config's values (refused, naming it, outside the space),
+  the best is no worse on the training runs, and trial 0 is scored held out too;
 * a 2-trial run in this process (no Dask) writes both scores (train and held-out) to
   best.json and to the trials table; the held-out runs are rerun by ssmr_experiment to the bit.
 """
@@ -95,3 +97,34 @@ def test_two_trials_with_a_holdout_write_both_scores(tmp_path):
         assert m["settle_time"] == r["settle_time"]
         settle.append(8.0 if m["settle_time"] is None else m["settle_time"])
     assert max(settle) == best["holdout"]["value"]
+
+
+def test_from_params_starts_at_the_config_and_scores_it_held_out(tmp_path):
+    f = tmp_path / "space.yaml"
+    f.write_text(SPACE)
+    out = tmp_path / "tuned"
+    assert tune.main(["--params", MINI, "--space", str(f), "--trials", "3", "--parallel", "1",
+                      "--from-params", "--holdout", "2", "--out", str(out), "--workers", "0",
+                      "--no-progress"]) == 0
+    trials = sorted(read_table(out / "trials.parquet"), key=lambda t: t["trial"])
+    ctrl, _ = experiment.load_params([MINI])
+    assert trials[0]["ssmr_controller.k1"] == ctrl.k1  # trial 0: minitracker.yaml's value
+    best = json.loads((out / "best.json").read_text())
+    assert best["value"] <= trials[0]["value"]  # never worse than the config on training runs
+    if best["trial"] == 0:
+        assert "from_params" not in best
+    else:
+        fp = best["from_params"]
+        assert fp["params"] == {"ssmr_controller.k1": ctrl.k1}
+        assert fp["train"]["value"] == trials[0]["value"] and fp["holdout"]["runs"] == 2
+        assert trials[0]["holdout_value"] == fp["holdout"]["value"]
+
+
+def test_from_params_outside_the_space_is_refused_naming_it(tmp_path, capsys):
+    f = tmp_path / "space.yaml"
+    f.write_text(SPACE.replace("{low: 10.0, high: 30.0, log: true}", "{low: 1.0, high: 5.0}"))
+    assert tune.main(["--params", MINI, "--space", str(f), "--trials", "1", "--from-params",
+                      "--out", str(tmp_path / "o"), "--workers", "0", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ssmr_tune: --from-params: ssmr_controller.k1 = 23.5") and \
+        len(err.splitlines()) == 1, err
