@@ -63,7 +63,8 @@ def _run(ros_env, tmp_path, duration, ctrl_args, sim_args, extra_topics=None, du
 
 
 def test_acceleration_limits_lockstep_ends_holding_within_the_tolerances(ros_env, tmp_path):
-    cap = _run(ros_env, tmp_path, 12.0, ["-p", f"accel_max:=[{A_V}, {A_W}]"],
+    # Settles at 10.9 s offline (the last turn in place, at the 0.15 s braking cap).
+    cap = _run(ros_env, tmp_path, 16.0, ["-p", f"accel_max:=[{A_V}, {A_W}]"],
                ["-p", "initial_pose:=[-0.8, 0.4, 2.6]",
                 "-p", f"linear_max_acceleration:={A_V}",
                 "-p", f"angular_max_acceleration:={A_W}"])
