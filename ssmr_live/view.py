@@ -103,7 +103,7 @@ class LiveView:
         import foxglove
         import foxglove.messages
         from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
-        from foxglove.schemas import Timestamp
+        from foxglove.messages import Timestamp
 
         self._Timestamp = Timestamp
         self._m = foxglove.messages
