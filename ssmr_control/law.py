@@ -55,6 +55,9 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
   first (and slow), the command is zero (holding); pushed outside the second, the law
   restarts. A schedule that ran out short of the goal (z3 stays out of twice its band) also
   restarts.
+* With ``psi0_from_error``, a leg whose robot is farther from its goal than twice the reach
+  ``psi2(0)`` fitted at its start (plus the approach radius) restarts from there: the plan no
+  longer describes where the robot is.
 """
 
 from __future__ import annotations
@@ -81,6 +84,7 @@ from .transform import to_robot, to_x
 _SPENT = math.log(10.0)  # alpha tau past which the schedule (44) is within 10 % of its start
 _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
+_ASTRAY = 2.0  # times the fitted reach psi2(0): a leg whose robot is farther off restarts
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
 _REVERSAL = 0.15  # s: under accel_max, speeds the limits stop within this (see braking_limits)
 
@@ -355,6 +359,14 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
             # Inside, and the last command would not carry the robot out of it while it
             # stops (a pose sampled mid-swing is not a stop).
             return _hold(c, s, prev, period, HOLDING)
+    if (not s.fresh and c.from_error and (s.mode == TRACKING or s.mode == APPROACHING)
+            and math.hypot(X - s.lgx, Y - s.lgy)
+            > _ASTRAY * (s.g20 + c.e2) + approach_radius(c)):
+        # Astray: farther from the leg's goal than twice the reach fitted at its start
+        # (psi2(0) >= |x2(0)|), the plan no longer describes the robot (noise or a slide
+        # drove it off while the scaling had frozen it): start again from here, the
+        # progress check's clock kept.
+        s = _keep_progress(_start(c, law_reset(c), X, Y, theta), s)
     if s.fresh:
         s = _start(c, s, X, Y, theta)
     elif s.mode == ALIGNING:

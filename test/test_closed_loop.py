@@ -156,6 +156,24 @@ def test_facing_the_goal_with_its_heading_far_off_it_drives_there_then_turns():
     assert pos[-1] <= 0.01 and yaw[-1] <= 0.01
 
 
+def test_a_leg_gone_astray_restarts_and_ends_at_the_goal():
+    # bench_robustness.py's nominal scenario 17, noise seed 0: the last leg (from 4.5 cm, the
+    # heading 1.6 rad off) drifted to 0.57 m from the goal and drove 6.4 m in 25 s; farther
+    # than twice its fitted reach it now starts again, turns, approaches, and settles.
+    goal = [2.0023259168285703, -4.444729514477147, -2.604040667228027]
+    start = [2.7860160203332933, -5.64877411902865, -2.559119132891717]
+    ctrl, sim = load_params([MINI], {"ssmr_controller.goal": goal,
+                                     "ssmr_sim.initial_pose": start, "ssmr_sim.seed": 0})
+    rows, modes = _modes(ctrl, sim, 25.0)
+    tracking = np.nonzero(modes == TRACKING)[0]
+    assert np.any(modes[tracking[0]:] == ALIGNING)  # restarted after its first tracking leg
+    c = closed_loop.COLUMNS
+    path = np.hypot(np.diff(rows[:, c.index("X")]), np.diff(rows[:, c.index("Y")])).sum()
+    assert path < 3.0, path
+    pos, yaw = _errors(rows, ctrl.goal)
+    assert pos[-1] <= 0.01 and yaw[-1] <= 0.01 and modes[-1] == HOLDING
+
+
 def test_pushed_out_of_the_hold_it_comes_back_within_5_s():
     ctrl, sim = load_params([MINI], {"ssmr_sim.initial_pose": [0.3, 0.0, 0.0]})
     rows, modes = _modes(ctrl, sim, 16.0, pushes=((8.0, 0.0, 0.2),))

@@ -3,8 +3,8 @@
 * with Nav2's velocity-smoother limits (2.5 m/s^2, 3.2 rad/s^2) in the simulator and the
   same ``accel_max`` in the controller, the robot ends holding within 1 cm and 0.01 rad,
   and no command changed by more than ``a T`` from one sample to the next;
-* behind 50 ms of command delay and 20 ms of odometry delay, with ``latency: 0.07``, the run
-  of test_latency.py's first scenario ends holding at the goal;
+* behind 50 ms of command delay and 20 ms of odometry delay, with ``latency: 0.07``, a run
+  from a start of bench_robustness.py ends holding at the goal;
 * with ``mass: 1.6`` the robot cannot move: the controller ends in mode ``failed``,
   commanding zero, and ``/diagnostics`` says ERROR with the reason; a ``progress_timeout``
   shorter than two odometry periods is refused.
@@ -114,9 +114,8 @@ def test_a_robot_that_cannot_move_ends_failed_with_an_error(ros_env, tmp_path):
 
 
 def test_behind_lag_with_latency_lockstep_ends_holding_at_the_goal(ros_env, tmp_path):
-    # test_latency.py's first scenario (offline, with the latency unset, it circles the goal;
-    # the nodes, whose period is measured, need not follow that limit cycle: what is asserted
-    # is that they run the predictor to the same end as the offline loop).
+    # bench_robustness.py's scenario 3 under its lag condition: the nodes run the predictor
+    # to the end the offline loop reaches (holding at the goal).
     goal, start_pose = [1.4599511344088123, 4.178637888673249, -2.8402710540263483], [
         1.4449802301250887, 4.384692796302053, -0.2532289965808614]
     cap = _run(ros_env, tmp_path, 12.0, ["-p", "latency:=0.07", "-p", f"goal:={goal}"],
