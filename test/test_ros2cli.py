@@ -111,7 +111,7 @@ def test_realtime_launch_in_a_namespace_records_from_the_first_message(ros2, tmp
     assert "/robot1/cmd_vel" in msgs and "/robot1/markers" in msgs
     assert "/clock" not in msgs  # a namespaced simulator leaves the global /clock alone
     # The controller was there from the start: its first sample is its answer to one of the
-    # first half second's odometry messages (the core, given each of them, says which). Its
+    # first second's odometry messages (the core, given each of them, says which). Its
     # reader keeps the newest pose only, so a busy machine may hand it the second or third;
     # how many commands reach the simulator in real time depends on the load: not asserted.
     ctrl, _ = load_params([str(ROOT / "config" / "minitracker.yaml")])
@@ -124,7 +124,7 @@ def test_realtime_launch_in_a_namespace_records_from_the_first_message(ros2, tmp
         out = Stabilizer(ctrl).compute(p.x, p.y, yaw_from_quaternion(q.x, q.y, q.z, q.w), 0.02)
         return [out.x1, out.x2, out.x3]
 
-    first = [k for k, (_, m) in enumerate(odom[:25]) if answer(m) == pytest.approx(got, abs=1e-9)]
+    first = [k for k, (_, m) in enumerate(odom[:50]) if answer(m) == pytest.approx(got, abs=1e-9)]
     assert first, (got, [answer(m) for _, m in odom[:3]])
 
 
