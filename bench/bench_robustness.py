@@ -13,9 +13,8 @@ scenario on the same plant, driver and noise, through ``ssmr_study.experiment.si
   second is Nav2's velocity smoother default) with the stabilizer's ``accel_max`` set to them;
 * ``accel 1/6, accel_max +20%``, ``accel 2.5/3.2, accel_max +20%``: the same limits, the
   stabilizer told 20 % looser ones (a user who got them slightly wrong);
-* ``lag``: 50 ms command delay + 20 ms odometry delay, the stabilizer's ``latency`` set to
-  their sum (as ``accel_max`` is set to the limits); ``latency unset``: the same lag, and the
-  stabilizer not told;
+* ``lag``: 50 ms command delay + 20 ms odometry delay; ``latency 0.07``: the same lag, the
+  stabilizer's ``latency`` set to their sum;
 * ``noise x3``: odometry noise three times minitracker.yaml's;
 * ``20 Hz``: odometry (and control) at 20 Hz;
 * ``slippery``: lateral friction mu halved;
@@ -91,8 +90,8 @@ def conditions() -> dict[str, dict[str, Any]]:
         "accel 2.5/3.2": _accel(2.5, 3.2, 1.0),
         "accel 1/6, accel_max +20%": _accel(1.0, 6.0, 1.2),
         "accel 2.5/3.2, accel_max +20%": _accel(2.5, 3.2, 1.2),
-        "lag 50+20 ms": {**LAG, "ssmr_controller.latency": 0.07},
-        "lag 50+20 ms, latency unset": LAG,
+        "lag 50+20 ms": LAG,
+        "lag 50+20 ms, latency 0.07": {**LAG, "ssmr_controller.latency": 0.07},
         "noise x3": _noise(3.0),
         "20 Hz odometry": {"ssmr_sim.odom_rate": 20.0},
         "slippery (mu/2)": {"ssmr_sim.mu": [0.5 * m for m in sim.mu]},

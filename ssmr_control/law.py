@@ -56,7 +56,8 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
   restarts. A schedule that ran out short of the goal (z3 stays out of twice its band) also
   restarts.
 * With ``psi0_from_error``, a leg whose robot is farther from its goal than twice the reach
-  ``psi2(0)`` fitted at its start (plus the approach radius) restarts from there: the plan no
+  ``psi2(0)`` fitted at its start (plus the approach radius), or an approach driving away from
+  the goal it passed by more than the approach radius, restarts from there: the plan no
   longer describes where the robot is.
 """
 
@@ -360,11 +361,13 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
             # stops (a pose sampled mid-swing is not a stop).
             return _hold(c, s, prev, period, HOLDING)
     if (not s.fresh and c.from_error and (s.mode == TRACKING or s.mode == APPROACHING)
-            and math.hypot(X - s.lgx, Y - s.lgy)
-            > _ASTRAY * (s.g20 + c.e2) + approach_radius(c)):
+            and (math.hypot(X - s.lgx, Y - s.lgy)
+                 > _ASTRAY * (s.g20 + c.e2) + approach_radius(c)
+                 or (s.mode == APPROACHING and _passed(c, prev, X, Y, theta)))):
         # Astray: farther from the leg's goal than twice the reach fitted at its start
-        # (psi2(0) >= |x2(0)|), the plan no longer describes the robot (noise or a slide
-        # drove it off while the scaling had frozen it): start again from here, the
+        # (psi2(0) >= |x2(0)|), or an approach driving away from the goal it passed: the plan
+        # no longer describes the robot (noise or a slide drove it off while the scaling had
+        # frozen it, or a sweep as long as the approach): start again from here, the
         # progress check's clock kept.
         s = _keep_progress(_start(c, law_reset(c), X, Y, theta), s)
     if s.fresh:
@@ -391,6 +394,15 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
         if s.mode == FAILED:
             return _hold(c, s, prev, period, FAILED)
     return _law(c, s, prev, X, Y, theta, period)
+
+
+@jitable
+def _passed(c: LawConsts, prev: Command, X: float, Y: float, theta: float) -> bool:
+    """Driving away from a goal it has passed by more than the approach radius (the goal
+    behind the way the last command drives)."""
+    ahead_of = (c.gx - X) * math.cos(theta) + (c.gy - Y) * math.sin(theta)  # goal, body x
+    r = approach_radius(c)
+    return (prev.v_x > 0.0 and ahead_of < -r) or (prev.v_x < 0.0 and ahead_of > r)
 
 
 @jitable

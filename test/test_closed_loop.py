@@ -174,6 +174,27 @@ def test_a_leg_gone_astray_restarts_and_ends_at_the_goal():
     assert pos[-1] <= 0.01 and yaw[-1] <= 0.01 and modes[-1] == HOLDING
 
 
+def test_an_approach_that_passed_the_goal_restarts_and_ends_at_it():
+    # bench_robustness.py's noise x3 scenario 25, noise seed 0: the turn in place overshot,
+    # the approach began 0.13 rad off the goal's bearing and swept back and forth past the
+    # goal for the whole run (7.3 m of path, 1.1 m off at the end); driving away from a goal
+    # it passed, it now starts again from there.
+    goal = [-3.9085960072799764, -3.0180469579558364, -1.9575455715426415]
+    start = [-2.9053030057773093, -2.9652968375062243, 1.1363323300008776]
+    noise = {"ssmr_sim.odom_noise_position": 0.003, "ssmr_sim.odom_noise_heading": 0.006,
+             "ssmr_sim.odom_noise_linear": 0.015, "ssmr_sim.odom_noise_angular": 0.06}
+    ctrl, sim = load_params([MINI], {**noise, "ssmr_controller.goal": goal,
+                                     "ssmr_sim.initial_pose": start, "ssmr_sim.seed": 0})
+    rows, modes = _modes(ctrl, sim, 25.0)
+    approach = np.nonzero(modes == APPROACHING)[0]
+    assert np.any(modes[approach[0]:] == ALIGNING)  # the approach restarted
+    c = closed_loop.COLUMNS
+    path = np.hypot(np.diff(rows[:, c.index("X")]), np.diff(rows[:, c.index("Y")])).sum()
+    assert path < 2.0, path
+    pos, yaw = _errors(rows, ctrl.goal)
+    assert pos[-1] <= 0.01 and yaw[-1] <= 0.01 and modes[-1] == HOLDING
+
+
 def test_pushed_out_of_the_hold_it_comes_back_within_5_s():
     ctrl, sim = load_params([MINI], {"ssmr_sim.initial_pose": [0.3, 0.0, 0.0]})
     rows, modes = _modes(ctrl, sim, 16.0, pushes=((8.0, 0.0, 0.2),))
