@@ -31,7 +31,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "ssmr_experiment = ssmr_study.experiment:main",
+            "ssmr_experiment = ssmr_study.experiment_cli:main",
             "ssmr_tune = ssmr_study.tune:main",
             "ssmr_sim = ssmr_sim.sim_node:main",
             "ssmr_controller = ssmr_control.controller_node:main",

@@ -3,14 +3,23 @@
 The controller runs on each odometry message of the simulated driver (``odom_rate``, or
 ``--control-rate`` to override it) and its command is held (zero-order hold) while the
 plant integrates at ``step_rate``, through the driver's delays, limits and noise; both read
-the same parameter YAML files as the nodes. Executable: ``ssmr_experiment``.
+the same parameter YAML files as the nodes. Executable: ``ssmr_experiment``
+(:mod:`ssmr_study.experiment_cli`, which draws plot.png in a process of its own).
 """
 
 from __future__ import annotations
 
+import sys
+
+# python -m ssmr_study.experiment runs as the console script does: the plot's process is
+# forked before the imports below.
+if __name__ == "__main__":
+    from ssmr_study.experiment_cli import main as _cli
+
+    sys.exit(_cli())
+
 import argparse
 import json
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,6 +34,7 @@ from ssmr_sim.params import SimParams
 
 from . import closed_loop
 from .metrics import RunData, compute_metrics
+from .plot_process import PlotError, PlotProcess, take
 from .runparams import BaseParams, parse_assignment
 
 COLUMNS = closed_loop.COLUMNS
@@ -121,16 +131,33 @@ def run_point(ctrl: ControllerParams, sim: SimParams, duration: float,
     return res.metrics
 
 
-def write_outputs(res: Result, out: Path, plot: bool = True, fmt: str = "parquet") -> None:
+def write_outputs(res: Result, out: Path, plot: bool = True, fmt: str = "parquet",
+                  plotter: PlotProcess | None = None) -> None:
     """``metrics.json``, the trajectory (:data:`COLUMNS`, one row per control sample) as
-    ``trajectory.parquet`` (``fmt``) or ``trajectory.csv``, and ``plot.png``."""
+    ``trajectory.parquet`` (``fmt``) or ``trajectory.csv``, and ``plot.png``: drawn by
+    ``plotter`` (:mod:`ssmr_study.plot_process`) while the others are written, if given,
+    else here. A figure not drawn raises :class:`PlotError` once the others are written."""
     out.mkdir(parents=True, exist_ok=True)
+    png = out / "plot.png"
+    if plot:
+        from .plotting import prepare_run
+
+        spec = prepare_run(res)
+        if plotter is not None:
+            plotter.submit(spec, png)
     (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
     write_trajectory(res.data, out / f"trajectory.{fmt}")
-    if plot:
-        from .plotting import plot_run
+    if not plot:
+        return
+    if plotter is not None:
+        plotter.result()
+        return
+    from .plotting import draw
 
-        plot_run(res, out / "plot.png")
+    try:
+        draw(spec, png)
+    except Exception as exc:  # as the plot process says it
+        raise PlotError(f"{png}: not drawn: {type(exc).__name__}: {exc}") from exc
 
 
 def write_trajectory(data: np.ndarray, path: Path) -> Path:
@@ -220,22 +247,39 @@ def main(argv: list[str] | None = None) -> int:
                     " on a live view (Foxglove WebSocket protocol) on PORT, e.g. 8766")
     ap.add_argument("--playback-speed", type=float, default=1.0, metavar="X",
                     help="with --foxglove: times real time (1)")
-    args = ap.parse_args(argv)
+    plotter = take()  # the process ssmr_experiment forked to draw the plot, if any
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit:  # -h or a usage error
+        if plotter is not None:
+            plotter.close()
+        raise
+    single = not (args.sweep or args.seeds or args.starts)
+    if plotter is not None and (args.no_plot or not single):
+        plotter.close()
+        plotter = None
     if args.duration <= 0 or (args.control_rate is not None and args.control_rate <= 0) or \
             args.playback_speed <= 0 or not 0 <= args.foxglove <= 65535:
         print("ssmr_experiment: --duration, --control-rate and --playback-speed must be > 0,"
               " --foxglove a port", file=sys.stderr)
+        if plotter is not None:
+            plotter.close()
         return 2
     try:
         overrides = _parse_set(args.set)
         base = BaseParams.load(args.params)
-        if not (args.sweep or args.seeds or args.starts):
+        if single:
             ctrl, sim = base.build(overrides)
             if args.foxglove:  # a port in use: said before the run, not after it
                 from ssmr_live.view import check_port
                 check_port(args.foxglove)
             res = simulate(ctrl, sim, args.duration, args.control_rate, compiled=None)
-            write_outputs(res, args.out, plot=not args.no_plot, fmt=args.trajectory)
+            try:
+                write_outputs(res, args.out, plot=not args.no_plot, fmt=args.trajectory,
+                              plotter=plotter)
+            except PlotError as exc:  # the other outputs are written
+                print(f"ssmr_experiment: {exc}", file=sys.stderr)
+                return 1
             _print_run(args.out, res.metrics)
             if args.foxglove:
                 from ssmr_live.playback import play
@@ -256,6 +300,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, ValueError) as exc:
         print(f"ssmr_experiment: {exc}", file=sys.stderr)
         return 2
+    finally:
+        if plotter is not None:
+            plotter.close()
 
 
 def _run_sweep(plan, args) -> int:
@@ -358,7 +405,3 @@ def plot_main(argv: list[str]) -> int:
         return 2
     print(path)
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,10 +1,14 @@
 """The four-panel figure of the paper's Fig. 3/4, for one run or several overlaid.
 
-Drawn with matplotlib's object API on its Agg canvas (no pyplot, no GUI backend). Each
-time series is reduced to its envelope before drawing (:func:`envelope`: the minimum and
-the maximum of each of ``ENVELOPE_BINS`` time bins, in time order), so that the figure
-costs the same for a run of 10 s or of 10 min and shows every excursion; the path keeps
-every sample up to ``PATH_POINTS`` and every k-th beyond. The layout is fixed (no
+In two steps, so that the command line can draw in another process while it runs
+(:mod:`ssmr_study.plot_process`): :func:`prepare` reduces the runs to what is drawn, with
+numpy alone (a plain dict of arrays, cheap to send); :func:`draw` draws that with
+matplotlib's object API on its Agg canvas (no pyplot, no GUI backend), imported on first use.
+
+Each time series is reduced to its envelope (:func:`envelope`: the samples holding the
+minimum and the maximum of each of ``ENVELOPE_BINS`` time bins, in time order), so that the
+figure costs the same for a run of 10 s or of 10 min and shows every excursion; the path keeps
+every sample up to ``PATH_POINTS`` and every k-th beyond, and the last. The layout is fixed (no
 ``tight_layout``, legends at fixed corners): a second draw to measure text, or a search
 for the emptiest corner over every point, cost more than the run.
 """
@@ -14,17 +18,22 @@ from __future__ import annotations
 import gc
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-from ssmr_control.params import position_bound
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-from .metrics import ICR_OMEGA_MIN, RunData
+    from .metrics import RunData
 
 ENVELOPE_BINS = 1200  # per time series: about one bin per pixel column of a panel
 PATH_POINTS = 20_000  # samples of the path drawn at most
+DPI = 110  # 1320 x 990 pixels
+FIGSIZE = (12.0, 9.0)  # inches
+#: zlib level of plot.png: 1 encodes in about half the time of Pillow's default 6, for a
+#: file 10 % larger; the pixels are the same (PNG is lossless).
+PNG_COMPRESS_LEVEL = 1
 _CYCLE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
           "#7f7f7f", "#bcbd22", "#17becf"]  # matplotlib's default colour cycle
 
@@ -64,105 +73,160 @@ class PlotSetup:
     half_track: float = 0.035  # m, only for drawing the robot outline
 
 
-def _outline(ax, X, Y, th, s: PlotSetup, color) -> None:
-    # Body rectangle from the rear axle (-a) to the front axle (+b), with a nose mark.
+def _outlines(X: np.ndarray, Y: np.ndarray, th: np.ndarray, s: PlotSetup) -> np.ndarray:
+    """Body rectangles from the rear axle (-a) to the front axle (+b), with a nose mark, at
+    the poses ``(X, Y, th)``: an array (poses, 7, 2)."""
     c = s.half_track
     pts = np.array([[-s.a, -c], [s.b, -c], [s.b, c], [-s.a, c], [-s.a, -c], [s.b, 0.0],
                     [s.b, c]])
-    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-    w = pts @ R.T + [X, Y]
-    ax.plot(w[:, 0], w[:, 1], color=color, lw=0.6, alpha=0.8)
+    cos, sin = np.cos(th)[:, None], np.sin(th)[:, None]
+    return np.stack([pts[:, 0] * cos - pts[:, 1] * sin + np.asarray(X)[:, None],
+                     pts[:, 0] * sin + pts[:, 1] * cos + np.asarray(Y)[:, None]], axis=-1)
 
 
-def plot_runs(runs: list[tuple[str, RunData]], setup: PlotSetup, path: Path,
-              title: str | None = None, outlines: int = 25) -> Path:
-    """Path with robot outlines, errors with bounds, x_ICR with [-a, b], velocities with Gamma."""
+def prepare(runs: list[tuple[str, RunData]], setup: PlotSetup, title: str | None = None,
+            outlines: int = 25) -> dict[str, Any]:
+    """What :func:`draw` draws of ``runs``, reduced (:func:`envelope`, ``PATH_POINTS``):
+    numpy arrays, strings and floats in a dict, pickled as they are."""
+    from ssmr_control.params import position_bound
+
+    from .metrics import ICR_OMEGA_MIN
+
+    gx, gy, gth = setup.goal
+    spec: dict[str, Any] = {
+        "title": title, "goal": (float(gx), float(gy)), "a": setup.a, "b": setup.b,
+        "gamma": setup.gamma, "eps1": float(setup.epsilon[0]),
+        "position_bound": position_bound(setup.epsilon, setup.k2),
+        "icr_omega_min": ICR_OMEGA_MIN, "runs": [],
+        "t_range": (min((float(r.t[0]) for _, r in runs if len(r.t)), default=0.0),
+                    max((float(r.t[-1]) for _, r in runs if len(r.t)), default=0.0))}
+    for label, r in runs:
+        n = len(r.X)
+        step = max(1, -(-n // PATH_POINTS))
+        keep = np.r_[0:n:step, n - 1] if n and (n - 1) % step else slice(None, None, step)
+        k = np.linspace(0, len(r.t) - 1, outlines).astype(int)  # equally spaced in time
+        eth = (r.theta - gth + np.pi) % (2 * np.pi) - np.pi
+        turning = np.abs(r.omega) > ICR_OMEGA_MIN
+        x_icr = np.full_like(r.omega, np.nan, dtype=float)
+        x_icr[turning] = -r.v_y[turning] / r.omega[turning]
+        spec["runs"].append({
+            "label": label,
+            "path": (np.asarray(r.X[keep], float), np.asarray(r.Y[keep], float)),  # + the end
+            "outlines": _outlines(r.X[k], r.Y[k], r.theta[k], setup) if len(r.t) else
+            np.empty((0, 7, 2)),
+            "errors": [envelope(r.t, r.X - gx), envelope(r.t, r.Y - gy), envelope(r.t, eth)],
+            "x_icr": envelope(r.t, x_icr),
+            "velocities": [envelope(r.cmd_t, r.cmd_v_x), envelope(r.cmd_t, r.cmd_omega),
+                           envelope(r.t, r.v_y),
+                           envelope(r.cmd_t, np.abs(r.cmd_v_x * r.cmd_omega))]})
+    return spec
+
+
+def blank() -> Figure:
+    """The figure before any data: its canvas, four axes with their grids (what
+    :func:`draw` can be given, made while the run goes on)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=FIGSIZE)
+    FigureCanvasAgg(fig)
+    for ax in fig.subplots(2, 2).ravel():
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def draw(spec: dict[str, Any], path: Path, fig: Figure | None = None) -> Path:
+    """Path with robot outlines, errors with bounds, x_ICR with [-a, b], velocities with
+    Gamma, of :func:`prepare`'s ``spec``, into ``path`` (``fig``: a :func:`blank` one)."""
     was = gc.isenabled()
     gc.disable()  # matplotlib makes thousands of small objects: no collection in between
     try:
-        return _plot_runs(runs, setup, path, title, outlines)
+        return _draw(spec, Path(path), fig if fig is not None else blank())
     finally:
         if was:
             gc.enable()
 
 
-def _plot_runs(runs: list[tuple[str, RunData]], setup: PlotSetup, path: Path,
-               title: str | None, outlines: int) -> Path:
-    fig = Figure(figsize=(12, 9))
-    FigureCanvasAgg(fig)
-    axs = fig.subplots(2, 2)
-    ax_path, ax_err, ax_icr, ax_vel = axs.ravel()
-    gx, gy, gth = setup.goal
-    pb = position_bound(setup.epsilon, setup.k2)
+def _draw(spec: dict[str, Any], path: Path, fig: Figure) -> Path:
+    from matplotlib.collections import LineCollection
+
+    ax_path, ax_err, ax_icr, ax_vel = fig.axes
+    gx, gy = spec["goal"]
+    runs = spec["runs"]
     colors = _CYCLE
-    for i, (label, r) in enumerate(runs):
+    for i, r in enumerate(runs):
         col = colors[i % len(colors)]
+        label = r["label"]
         pre = f"{label}: " if len(runs) > 1 else ""
-        step = max(1, -(-len(r.X) // PATH_POINTS))
-        ax_path.plot(r.X[::step], r.Y[::step], color=col, lw=1.2, label=label or None)
-        # Stroboscopic view: outlines equally spaced in time.
-        for k in np.linspace(0, len(r.t) - 1, outlines).astype(int):
-            _outline(ax_path, r.X[k], r.Y[k], r.theta[k], setup, col)
-        ex, ey = r.X - gx, r.Y - gy
-        eth = (r.theta - gth + np.pi) % (2 * np.pi) - np.pi
+        ax_path.plot(*r["path"], color=col, lw=1.2, label=label or None)
+        # Stroboscopic view, one artist for all outlines (each one line, as separate lines).
+        ax_path.add_collection(LineCollection(r["outlines"], colors=col, linewidths=0.6,
+                                              alpha=0.8, zorder=2), autolim=True)
         ls = "-" if len(runs) == 1 else ["-", "--", ":", "-."][i % 4]
-        ax_err.plot(*envelope(r.t, ex), ls, color=colors[0], lw=1, label=f"{pre}X~ (m)")
-        ax_err.plot(*envelope(r.t, ey), ls, color=colors[1], lw=1, label=f"{pre}Y~ (m)")
-        ax_err.plot(*envelope(r.t, eth), ls, color=colors[2], lw=1,
-                    label=f"{pre}theta~ (rad)")
-        turning = np.abs(r.omega) > ICR_OMEGA_MIN
-        x_icr = np.full_like(r.omega, np.nan)
-        x_icr[turning] = -r.v_y[turning] / r.omega[turning]
-        ax_icr.plot(*envelope(r.t, x_icr), color=col, lw=0.8, label=label or None)
-        ax_vel.plot(*envelope(r.cmd_t, r.cmd_v_x), ls, color=colors[0], lw=0.8,
-                    label=f"{pre}v_x (m/s)")
-        ax_vel.plot(*envelope(r.cmd_t, r.cmd_omega), ls, color=colors[1], lw=0.8,
-                    label=f"{pre}omega (rad/s)")
-        ax_vel.plot(*envelope(r.t, r.v_y), ls, color=colors[2], lw=0.8,
-                    label=f"{pre}v_y (m/s)")
-        ax_vel.plot(*envelope(r.cmd_t, np.abs(r.cmd_v_x * r.cmd_omega)), ls, color=colors[3],
-                    lw=0.8, label=f"{pre}|v_x omega| (m/s^2)")
+        for (t, y), c, name in zip(r["errors"], colors, ("X~ (m)", "Y~ (m)", "theta~ (rad)")):
+            ax_err.plot(t, y, ls, color=c, lw=1, label=f"{pre}{name}")
+        ax_icr.plot(*r["x_icr"], color=col, lw=0.8, label=label or None)
+        for (t, y), c, name in zip(r["velocities"], colors,
+                                   ("v_x (m/s)", "omega (rad/s)", "v_y (m/s)",
+                                    "|v_x omega| (m/s^2)")):
+            ax_vel.plot(t, y, ls, color=c, lw=0.8, label=f"{pre}{name}")
     ax_path.plot([gx], [gy], "k+", ms=12, label="goal")
     ax_path.set_aspect("equal", adjustable="datalim")
     ax_path.set(xlabel="X (m)", ylabel="Y (m)", title="(a) path, robot every 1/25 of the run")
     ax_path.legend(fontsize=7, loc="upper right")
-    for bound, name in ((setup.epsilon[0], "eps1"), (pb, "position bound (46)")):
+    for bound, name in ((spec["eps1"], "eps1"), (spec["position_bound"], "position bound (46)")):
         ax_err.axhline(bound, color="gray", ls="--", lw=0.7)
         ax_err.axhline(-bound, color="gray", ls="--", lw=0.7)
         ax_err.annotate(name, (0.99, bound), xycoords=("axes fraction", "data"), ha="right",
                         va="bottom", fontsize=7, color="gray")
     ax_err.set(xlabel="t (s)", title="(b) errors, with the bounds eps1 and (46)")
     ax_err.legend(fontsize=7, ncol=2 if len(runs) > 1 else 1, loc="upper right")
-    ax_icr.axhspan(-setup.a, setup.b, color="tab:green", alpha=0.15, label="[-a, b]")
-    ax_icr.set_ylim(-6 * setup.a, 6 * setup.b)
-    t_lo = min(float(r.t[0]) for _, r in runs if len(r.t))
-    t_hi = max(float(r.t[-1]) for _, r in runs if len(r.t))
+    a, b = spec["a"], spec["b"]
+    ax_icr.axhspan(-a, b, color="tab:green", alpha=0.15, label="[-a, b]")
+    ax_icr.set_ylim(-6 * a, 6 * b)
+    t_lo, t_hi = spec["t_range"]
     if t_hi > t_lo:
         ax_icr.set_xlim(t_lo, t_hi)  # the same span as the other panels, even if x_ICR is nan
     ax_icr.set(xlabel="t (s)", ylabel="x_ICR (m)",
-               title=f"(c) x_ICR = -v_y/omega (|omega| > {ICR_OMEGA_MIN} rad/s)")
+               title=f"(c) x_ICR = -v_y/omega (|omega| > {spec['icr_omega_min']} rad/s)")
     ax_icr.legend(fontsize=7, loc="upper right")
-    ax_vel.axhline(setup.gamma, color="tab:red", ls="--", lw=0.8, label="Gamma")
+    gamma = spec["gamma"]
+    ax_vel.axhline(gamma, color="tab:red", ls="--", lw=0.8, label="Gamma")
     ax_vel.set(xlabel="t (s)", title="(d) velocities and |v_x omega| against Gamma")
-    lim = max(2.0 * setup.gamma, 1.0)
+    lim = max(2.0 * gamma, 1.0)
     ax_vel.set_ylim(-lim, 1.3 * lim)
     ax_vel.legend(fontsize=7, ncol=2, loc="upper right")
-    for ax in axs.ravel():
-        ax.grid(alpha=0.3)
+    title = spec["title"]
     if title:
         fig.suptitle(title)
     fig.subplots_adjust(left=0.06, right=0.985, bottom=0.06, top=0.93 if title else 0.965,
                         wspace=0.16, hspace=0.24)
-    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DPI, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
+                                  if path.suffix.lower() == ".png" else {}))
     return path
 
 
-def plot_run(res, path: Path) -> Path:
-    """Figure of an offline :class:`ssmr_study.experiment.Result`."""
+def plot_runs(runs: list[tuple[str, RunData]], setup: PlotSetup, path: Path,
+              title: str | None = None, outlines: int = 25) -> Path:
+    """Path with robot outlines, errors with bounds, x_ICR with [-a, b], velocities with
+    Gamma, drawn here (:func:`prepare`, then :func:`draw`)."""
+    return draw(prepare(runs, setup, title, outlines), path)
+
+
+def run_title(res) -> str:
+    c, s = res.controller, res.sim
+    return (f"Gamma = {c.gamma:g}, control {res.metrics['control_rate']:g} Hz,"
+            f" {c.discretization} law, {s.friction} friction")
+
+
+def prepare_run(res) -> dict[str, Any]:
+    """:func:`prepare` of an offline :class:`ssmr_study.experiment.Result`."""
     c, s = res.controller, res.sim
     setup = PlotSetup(c.goal, s.a, s.b, c.gamma, c.epsilon, c.k2)
-    title = (f"Gamma = {c.gamma:g}, control {res.metrics['control_rate']:g} Hz,"
-             f" {c.discretization} law, {s.friction} friction")
-    return plot_runs([("", res.run_data())], setup, path, title=title)
+    return prepare([("", res.run_data())], setup, title=run_title(res))
+
+
+def plot_run(res, path: Path) -> Path:
+    """Figure of an offline :class:`ssmr_study.experiment.Result`, drawn here."""
+    return draw(prepare_run(res), path)

@@ -1,0 +1,189 @@
+"""plot.png of one run: the envelope drawn in place of every sample, the figure drawn by the
+process ``ssmr_experiment`` forks at start-up (ssmr_study/plot_process.py), and its errors.
+
+Every fork happens in a fresh ``python`` process, never in pytest's own (its threads)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from patience import patience
+
+from ssmr_study import plotting
+from ssmr_study.experiment import load_params, main, simulate
+from ssmr_study.plot_process import wanted
+
+from conftest import ROOT
+
+CONFIG = ROOT / "config" / "paper_gamma8.yaml"
+RUN = ["--params", str(CONFIG), "--duration", "1", "--control-rate", "500"]
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+
+
+def _pixels(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return np.asarray(im)
+
+
+@pytest.mark.parametrize("n", [4801, 20_001, 100_003])
+def test_envelope_keeps_every_bins_min_and_max_in_time_order(n):
+    rng = np.random.default_rng(n)
+    t = np.arange(n) / 2000.0
+    y = np.cumsum(rng.normal(size=n))
+    y[rng.integers(0, n, 5)] += rng.normal(scale=50.0, size=5)  # lone spikes
+    te, ye = plotting.envelope(t, y)
+    bins = plotting.ENVELOPE_BINS
+    assert len(te) <= 2 * bins < n
+    assert np.all(np.diff(te) > 0)
+    idx = np.searchsorted(t, te)
+    assert np.array_equal(t[idx], te) and np.array_equal(y[idx], ye)  # samples, not averages
+    m = -(-n // bins)
+    for k in range(0, n, m):  # every bin's extremes are drawn
+        seg = y[k:k + m]
+        kept = ye[(te >= t[k]) & (te <= t[min(k + m, n) - 1])]
+        assert kept.min() == seg.min() and kept.max() == seg.max()
+
+
+def test_envelope_short_series_unchanged_and_nan_gaps_kept():
+    t = np.arange(100.0)
+    y = np.sin(t)
+    te, ye = plotting.envelope(t, y)
+    assert np.array_equal(te, t) and np.array_equal(ye, y)
+    n = 20_000
+    t = np.arange(n, dtype=float)
+    y = np.cos(t / 500.0)
+    y[5000:9000] = np.nan  # x_ICR where the robot does not turn
+    te, ye = plotting.envelope(t, y)
+    assert np.isnan(ye).any()  # an all-nan bin stays a gap
+    assert np.nanmin(ye) == np.nanmin(y) and np.nanmax(ye) == np.nanmax(y)
+    assert not np.isnan(ye[(te < 5000) | (te >= 9000)]).any()
+
+
+def test_prepare_reduces_a_long_run_to_a_bounded_message():
+    ctrl, sim = load_params([str(CONFIG)])
+    res = simulate(ctrl, sim, 20.0, 2000.0, compiled=False)
+    spec = plotting.prepare_run(res)
+    r = spec["runs"][0]
+    X = res.column("X")
+    assert len(X) == 40_001 and len(r["path"][0]) <= plotting.PATH_POINTS
+    assert r["path"][0][0] == X[0] and r["path"][0][-1] == X[-1]
+    assert r["outlines"].shape == (25, 7, 2)
+    assert np.allclose(r["outlines"][0].mean(axis=0)[0], X[0], atol=0.1)
+    for t, y in [*r["errors"], r["x_icr"], *r["velocities"]]:
+        assert len(t) == len(y) <= 2 * plotting.ENVELOPE_BINS
+    ex = res.column("X") - ctrl.goal[0]
+    assert r["errors"][0][1].min() == ex.min() and r["errors"][0][1].max() == ex.max()
+    assert spec["t_range"] == (0.0, 20.0)
+
+
+def test_wanted_guesses_the_single_run_with_a_plot():
+    assert wanted(RUN)
+    assert wanted(["--params", "a.yaml", "--trajectory", "csv"])
+    for extra in (["--no-plot"], ["-h"], ["--sweep", "gamma=4,8"], ["--sweep=gamma=4,8"],
+                  ["--seeds", "3"], ["--starts", "s.yaml"]):
+        assert not wanted(RUN + extra), extra
+    assert not wanted([]) and not wanted(["plot", "runs/x", "--x", "gamma"])
+
+
+def _cli(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ssmr_study.experiment", *RUN, "--out",
+                           str(out), *extra], cwd=ROOT, env=ENV, capture_output=True,
+                          text=True, timeout=patience(60))
+
+
+def test_the_forked_process_draws_the_same_figure_as_in_process(tmp_path):
+    p = _cli(tmp_path / "cli")
+    assert p.returncode == 0, p.stderr
+    assert main([*RUN, "--out", str(tmp_path / "here")]) == 0  # no fork: drawn in process
+    for name in ("metrics.json", "trajectory.parquet", "plot.png"):
+        assert (tmp_path / "cli" / name).exists(), name
+    a, b = _pixels(tmp_path / "cli" / "plot.png"), _pixels(tmp_path / "here" / "plot.png")
+    assert a.shape == (990, 1320, 4) and np.array_equal(a, b)
+    assert json.loads((tmp_path / "cli" / "metrics.json").read_text()) == \
+        json.loads((tmp_path / "here" / "metrics.json").read_text())
+
+
+#: A script's start: ssmr_experiment's entry point, counting the processes forked to draw.
+_COUNTING = textwrap.dedent("""
+    import os, sys
+    from ssmr_study import experiment_cli, plot_process as pp
+    started, orig = [], pp.PlotProcess.__init__
+    def init(self):
+        orig(self)
+        started.append(self.pid)
+    pp.PlotProcess.__init__ = init
+    """)
+
+
+def _python(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=ENV, capture_output=True,
+                          text=True, timeout=patience(60))
+
+
+def test_the_console_script_entry_point_forks_too(tmp_path):
+    p = _python(_COUNTING + f"print(experiment_cli.main({[*RUN, '--out', str(tmp_path)]!r}),"
+                            " len(started))\n")
+    assert p.stdout.split()[-2:] == ["0", "1"], p.stdout + p.stderr
+    assert _pixels(tmp_path / "plot.png").shape == (990, 1320, 4)
+    p = _python(_COUNTING + f"print(experiment_cli.main({[*RUN, '--out', str(tmp_path)]!r}"
+                            " + ['--no-plot']), len(started))\n")
+    assert p.stdout.split()[-2:] == ["0", "0"], p.stdout + p.stderr
+
+
+@pytest.mark.parametrize("where", ["forked", "in process"])
+def test_a_figure_not_drawn_is_an_error_of_one_line_after_the_other_outputs(tmp_path, where,
+                                                                          capsys):
+    (tmp_path / "plot.png").mkdir()  # savefig cannot write there
+    if where == "forked":
+        p = _cli(tmp_path)
+        rc, err = p.returncode, p.stderr
+    else:
+        rc, err = main([*RUN, "--out", str(tmp_path)]), capsys.readouterr().err
+    assert rc == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ssmr_experiment: "), err
+    assert "plot.png: not drawn: IsADirectoryError" in lines[0], err
+    assert (tmp_path / "metrics.json").exists() and (tmp_path / "trajectory.parquet").exists()
+
+
+def test_a_drawing_process_that_dies_is_reported(tmp_path):
+    p = _python(textwrap.dedent(f"""
+        import os, signal
+        from ssmr_study.plot_process import PlotError, PlotProcess
+        p = PlotProcess()
+        os.kill(p.pid, signal.SIGKILL)
+        p.submit({{}}, {str(tmp_path / 'plot.png')!r})
+        try:
+            p.result()
+        except PlotError as e:
+            print(e)
+        """))
+    assert p.returncode == 0, p.stderr
+    assert "plot.png: not drawn: the drawing process was killed by signal 9" in p.stdout
+    assert not (tmp_path / "plot.png").exists()
+
+
+def test_a_refused_parameter_ends_the_drawing_process_too(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    gamma: -1.0\n")
+    code = _COUNTING + textwrap.dedent(f"""
+        rc = experiment_cli.main(['--params', {str(bad)!r}, '--out', {str(tmp_path)!r}])
+        try:
+            os.waitpid(started[0], os.WNOHANG)
+            print(rc, len(started), 'not reaped')
+        except ChildProcessError:
+            print(rc, len(started), 'reaped')
+        """)
+    p = _python(code)
+    assert p.stdout.split() == ["2", "1", "reaped"], p.stdout + p.stderr
+    assert "'gamma'" in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert not (tmp_path / "plot.png").exists()
