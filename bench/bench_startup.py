@@ -44,10 +44,19 @@ def cli(src: Path, duration: float, out: Path, plot: bool = True) -> list[str]:
     return cmd + ([] if plot else ["--no-plot"])
 
 
-def wall(src: Path, duration: float, plot: bool, repeats: int) -> dict:
-    """Median wall time of the command in fresh processes (cwd ``src``: its code runs)."""
+def _env() -> dict:
+    """The environment of the commands: without PYTHONPATH (the tree in the working directory
+    runs); with Python's bytecode cache, as installed code runs (``PYTHONDONTWRITEBYTECODE``
+    dropped: the first run of a tree writes its cache, as installing it would)."""
     env = dict(os.environ)
     env.pop("PYTHONPATH", None)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def wall(src: Path, duration: float, plot: bool, repeats: int) -> dict:
+    """Median wall time of the command in fresh processes (cwd ``src``: its code runs)."""
+    env = _env()
     times, loads = [], []
     with tempfile.TemporaryDirectory() as d:
         for _ in range(repeats):
@@ -95,27 +104,69 @@ with tempfile.TemporaryDirectory() as d:
     experiment.write_trajectory(res.data, Path(d) / "trajectory.csv")
     T["write trajectory.csv"] = time.perf_counter() - t; t = time.perf_counter()
     from ssmr_study import plotting
-    T["import ssmr_study.plotting (matplotlib)"] = time.perf_counter() - t
+    spec = plotting.prepare_run(res)
+    T["the figure's data (plotting.prepare_run, numpy)"] = time.perf_counter() - t
     t = time.perf_counter()
-    plotting.plot_run(res, Path(d) / "plot.png")
-    T["draw plot.png"] = time.perf_counter() - t
+    fig = plotting.blank()
+    T["import matplotlib, blank figure (plotting.blank)"] = time.perf_counter() - t
+    t = time.perf_counter()
+    plotting.draw(spec, Path(d) / "plot.png", fig)
+    T["draw plot.png into it"] = time.perf_counter() - t
+print(json.dumps(T))
+"""
+
+#: What the command does, in its order, with the time of each step from the start of the
+#: script (the interpreter's own start-up not included): the plot's process forked first.
+_TIMELINE = r"""
+import json, sys, time, tempfile
+t0 = time.perf_counter()
+T = {}
+from ssmr_study.plot_process import PlotProcess
+p = PlotProcess()
+T["plot process forked"] = time.perf_counter() - t0
+from ssmr_study import experiment, plotting
+T["imports"] = time.perf_counter() - t0
+ctrl, sim = experiment.load_params(["config/paper_gamma8.yaml"])
+res = experiment.simulate(ctrl, sim, float(sys.argv[1]), 2000.0, compiled=None)
+T["run done (+ metrics)"] = time.perf_counter() - t0
+from pathlib import Path
+with tempfile.TemporaryDirectory() as d:
+    p.submit(plotting.prepare_run(res), Path(d) / "plot.png")
+    T["figure's data sent"] = time.perf_counter() - t0
+    (Path(d) / "metrics.json").write_text(json.dumps(res.metrics))
+    experiment.write_trajectory(res.data, Path(d) / "trajectory.parquet")
+    T["metrics.json, trajectory.parquet written"] = time.perf_counter() - t0
+    p.result()
+    T["plot.png drawn"] = time.perf_counter() - t0
 print(json.dumps(T))
 """
 
 
+def timeline(duration: float, repeats: int) -> dict:
+    """Medians of :data:`_TIMELINE`'s steps for a run of ``duration`` s."""
+    runs = []
+    for _ in range(repeats):
+        r = subprocess.run([sys.executable, "-c", _TIMELINE, f"{duration:g}"], cwd=ROOT,
+                           env=_env(), capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(r.stderr[-2000:])
+        runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    return {k: statistics.median(x[k] for x in runs) for k in runs[0]}
+
+
 def budget(repeats: int) -> dict:
     runs, loads = [], []
-    env = dict(os.environ)
-    env.pop("PYTHONPATH", None)
     for _ in range(repeats):
         loads.append(os.getloadavg()[0])
-        r = subprocess.run([sys.executable, "-c", _BUDGET], cwd=ROOT, env=env,
+        r = subprocess.run([sys.executable, "-c", _BUDGET], cwd=ROOT, env=_env(),
                            capture_output=True, text=True)
         if r.returncode != 0:
             raise RuntimeError(r.stderr[-2000:])
         runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
-    return {"phases_s": {k: statistics.median(x[k] for x in runs) for k in runs[0]},
-            "load_median": statistics.median(loads), "repeats": repeats}
+    out = {"phases_s": {k: statistics.median(x[k] for x in runs) for k in runs[0]},
+           "load_median": statistics.median(loads), "repeats": repeats}
+    out["timeline_s"] = {f"{d:g}": timeline(d, repeats) for d in (10.0, 110.0)}
+    return out
 
 
 def extract(rev: str, where: Path) -> Path:
@@ -170,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, src in trees.items():
             with tempfile.TemporaryDirectory() as o:  # warm numba's cache of this tree
                 subprocess.run(cli(src, 110.0, Path(o) / "w", plot=False), cwd=src,
-                               capture_output=True)
+                               env=_env(), capture_output=True)
             e = {}
             for dur in (10.0, 110.0):
                 e[f"{dur:g}"] = wall(src, dur, True, args.repeats)
@@ -185,6 +236,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"start-up budget (in-process medians, load {res['budget']['load_median']:.1f}):")
     for k, v in res["budget"]["phases_s"].items():
         print(f"   {k:52} {v:6.3f} s")
+    for dur, steps in res["budget"]["timeline_s"].items():
+        print(f"the command's steps, {dur} s run (from the script's start, the plot drawn in"
+              " its forked process):")
+        for k, v in steps.items():
+            print(f"   {k:52} {v:6.3f} s")
     c = res["current"]
     res["targets"] = {
         "wall_10s": {"value": c["10"]["wall_s_median"], "target": TARGET_WALL_S, "op": "<=",

@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
+import select
 import struct
 import sys
 import traceback
@@ -56,6 +57,9 @@ def _child(r: int, w: int) -> int:
         from ssmr_study import plotting
 
         fig = plotting.blank()
+        for _ in plotting.warm_up(fig):  # while the run goes on, no longer
+            if select.select([r], [], [], 0)[0]:
+                break
         head = _read_exactly(r, _HEADER.size)
         msg = None if head is None else _read_exactly(r, _HEADER.unpack(head)[0])
         if msg is None:  # cancelled, or the parent ended before it sent all

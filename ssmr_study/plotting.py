@@ -16,6 +16,7 @@ for the emptiest corner over every point, cost more than the run.
 from __future__ import annotations
 
 import gc
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -128,11 +129,30 @@ def blank() -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=FIGSIZE)
+    fig = Figure(figsize=FIGSIZE, dpi=DPI)
     FigureCanvasAgg(fig)
     for ax in fig.subplots(2, 2).ravel():
         ax.grid(alpha=0.3)
     return fig
+
+
+#: Ticks made per axis ahead of the data (:func:`warm_up`): about what the locator chooses.
+TICKS = 10
+
+
+def warm_up(fig: Figure) -> Iterator[None]:
+    """The part of :func:`draw` that needs no data, done on ``fig`` (a :func:`blank` one) in
+    steps, so that the drawing process can stop as soon as the run's data arrive: the
+    renderer and the font, then each axis' tick artists (which :func:`draw` reuses)."""
+    from matplotlib.font_manager import FontProperties
+
+    fig.canvas.get_renderer().get_text_width_height_descent(
+        "0.5", FontProperties(size=10), ismath=False)  # loads the font file
+    yield
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.get_major_ticks(TICKS)
+            yield
 
 
 def draw(spec: dict[str, Any], path: Path, fig: Figure | None = None) -> Path:
@@ -145,6 +165,13 @@ def draw(spec: dict[str, Any], path: Path, fig: Figure | None = None) -> Path:
     finally:
         if was:
             gc.enable()
+
+
+def _title(ax, text: str) -> None:
+    # At the height matplotlib would choose (the axes' top: no tick labels or offset text
+    # above it), given: else it measures every tick label of the axes to find it, before
+    # drawing them, which is a fifth of the figure's cost.
+    ax.set_title(text, y=1.0)
 
 
 def _draw(spec: dict[str, Any], path: Path, fig: Figure) -> Path:
@@ -172,14 +199,16 @@ def _draw(spec: dict[str, Any], path: Path, fig: Figure) -> Path:
             ax_vel.plot(t, y, ls, color=c, lw=0.8, label=f"{pre}{name}")
     ax_path.plot([gx], [gy], "k+", ms=12, label="goal")
     ax_path.set_aspect("equal", adjustable="datalim")
-    ax_path.set(xlabel="X (m)", ylabel="Y (m)", title="(a) path, robot every 1/25 of the run")
+    ax_path.set(xlabel="X (m)", ylabel="Y (m)")
+    _title(ax_path, "(a) path, robot every 1/25 of the run")
     ax_path.legend(fontsize=7, loc="upper right")
     for bound, name in ((spec["eps1"], "eps1"), (spec["position_bound"], "position bound (46)")):
         ax_err.axhline(bound, color="gray", ls="--", lw=0.7)
         ax_err.axhline(-bound, color="gray", ls="--", lw=0.7)
         ax_err.annotate(name, (0.99, bound), xycoords=("axes fraction", "data"), ha="right",
                         va="bottom", fontsize=7, color="gray")
-    ax_err.set(xlabel="t (s)", title="(b) errors, with the bounds eps1 and (46)")
+    ax_err.set(xlabel="t (s)")
+    _title(ax_err, "(b) errors, with the bounds eps1 and (46)")
     ax_err.legend(fontsize=7, ncol=2 if len(runs) > 1 else 1, loc="upper right")
     a, b = spec["a"], spec["b"]
     ax_icr.axhspan(-a, b, color="tab:green", alpha=0.15, label="[-a, b]")
@@ -187,12 +216,13 @@ def _draw(spec: dict[str, Any], path: Path, fig: Figure) -> Path:
     t_lo, t_hi = spec["t_range"]
     if t_hi > t_lo:
         ax_icr.set_xlim(t_lo, t_hi)  # the same span as the other panels, even if x_ICR is nan
-    ax_icr.set(xlabel="t (s)", ylabel="x_ICR (m)",
-               title=f"(c) x_ICR = -v_y/omega (|omega| > {spec['icr_omega_min']} rad/s)")
+    ax_icr.set(xlabel="t (s)", ylabel="x_ICR (m)")
+    _title(ax_icr, f"(c) x_ICR = -v_y/omega (|omega| > {spec['icr_omega_min']} rad/s)")
     ax_icr.legend(fontsize=7, loc="upper right")
     gamma = spec["gamma"]
     ax_vel.axhline(gamma, color="tab:red", ls="--", lw=0.8, label="Gamma")
-    ax_vel.set(xlabel="t (s)", title="(d) velocities and |v_x omega| against Gamma")
+    ax_vel.set(xlabel="t (s)")
+    _title(ax_vel, "(d) velocities and |v_x omega| against Gamma")
     lim = max(2.0 * gamma, 1.0)
     ax_vel.set_ylim(-lim, 1.3 * lim)
     ax_vel.legend(fontsize=7, ncol=2, loc="upper right")
