@@ -11,7 +11,15 @@
    (numpy, the experiment module), the parameter files, the run (interpreted, as the
    command line runs 10 s; compiled: importing numba and loading the loop from its cache
    on the first call, then a cached call), the metrics, writing the trajectory (Parquet,
-   CSV), importing the plotting module (matplotlib), drawing plot.png.
+   CSV), the figure's data (numpy), importing matplotlib with the blank figure, drawing
+   plot.png; each piece alone, one after the other.
+3. The command's steps as it takes them, for 10 s and 110 s: the time from the start at
+   which the plot's process is forked, the imports are done, the run is done, the figure's
+   data are sent, the other outputs are written, and plot.png is drawn (in the forked
+   process, which imported matplotlib meanwhile): the last two apart is what the plot adds.
+
+The commands run as installed code runs, with Python's bytecode cache (PYTHONDONTWRITEBYTECODE
+dropped from the environment; the first run of each tree writes it).
 
 The load average is recorded beside every figure: the machine is shared, so lean on the
 ratios of figures taken in the same run.
@@ -200,6 +208,9 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
     ph = data["budget"]["phases_s"]
     rows.append(("start-up budget of one run (s, in-process medians)",
                  " / ".join(f"{v:.2f}" for v in ph.values()), "; ".join(ph)))
+    for dur, steps in data["budget"].get("timeline_s", {}).items():
+        rows.append((f"ssmr_experiment's steps, {dur} s run (s from the start)",
+                     " / ".join(f"{v:.2f}" for v in steps.values()), "; ".join(steps)))
     return rows
 
 

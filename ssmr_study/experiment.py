@@ -172,7 +172,9 @@ def write_trajectory(data: np.ndarray, path: Path) -> Path:
     import pyarrow.parquet as pq
 
     table = pa.table({c: np.ascontiguousarray(data[:, i]) for i, c in enumerate(COLUMNS)})
-    pq.write_table(table, path, compression="snappy")
+    # No dictionary encoding: nearly every value of a float column differs, so the attempt
+    # is half of the write's time and leaves a larger file.
+    pq.write_table(table, path, compression="snappy", use_dictionary=False)
     return path
 
 

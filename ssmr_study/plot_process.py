@@ -56,6 +56,7 @@ def _child(r: int, w: int) -> int:
     try:
         from ssmr_study import plotting
 
+        plotting.skip_artist_docstrings()  # a third of matplotlib's import time
         fig = plotting.blank()
         for _ in plotting.warm_up(fig):  # while the run goes on, no longer
             if select.select([r], [], [], 0)[0]:
