@@ -1,5 +1,6 @@
-"""plot.png of one run: the envelope drawn in place of every sample, the figure drawn by the
-process ``ssmr_experiment`` forks at start-up (ssmr_study/plot_process.py), and its errors.
+"""The outputs of one run of ``ssmr_experiment``: trajectory.parquet to the bit; plot.png, its
+envelopes drawn in place of every sample, the figure drawn by the process the command forks
+at start-up (ssmr_study/plot_process.py) as it is drawn in process, and its errors.
 
 Every fork happens in a fresh ``python`` process, never in pytest's own (its threads)."""
 
@@ -25,6 +26,23 @@ from conftest import ROOT
 CONFIG = ROOT / "config" / "paper_gamma8.yaml"
 RUN = ["--params", str(CONFIG), "--duration", "1", "--control-rate", "500"]
 ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+
+
+#: A script's start: ssmr_experiment's entry point, counting the processes forked to draw.
+_COUNTING = textwrap.dedent("""
+    import os, sys
+    from ssmr_study import experiment_cli, plot_process as pp
+    started, orig = [], pp.PlotProcess.__init__
+    def init(self):
+        orig(self)
+        started.append(self.pid)
+    pp.PlotProcess.__init__ = init
+    """)
+
+
+def _python(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=ENV, capture_output=True,
+                          text=True, timeout=patience(60))
 
 
 def _pixels(path: Path) -> np.ndarray:
@@ -85,6 +103,43 @@ def test_prepare_reduces_a_long_run_to_a_bounded_message():
     assert spec["t_range"] == (0.0, 20.0)
 
 
+def test_trajectory_parquet_holds_every_row_to_the_bit(tmp_path):
+    import pyarrow.parquet as pq
+
+    from ssmr_study.experiment import COLUMNS, write_trajectory
+
+    ctrl, sim = load_params([str(CONFIG)])
+    res = simulate(ctrl, sim, 2.0, 2000.0, compiled=False)
+    table = pq.read_table(write_trajectory(res.data, tmp_path / "trajectory.parquet"))
+    assert table.column_names == list(COLUMNS)
+    back = np.column_stack([table.column(c).to_numpy() for c in COLUMNS])
+    assert back.dtype == np.float64 and np.array_equal(back, res.data, equal_nan=True)
+
+
+def test_matplotlib_without_artist_docstrings_draws_the_same(tmp_path):
+    spec = plotting.prepare_run(simulate(*load_params([str(CONFIG)]), 1.0, 500.0,
+                                         compiled=False))
+    import pickle
+
+    (tmp_path / "spec.pkl").write_bytes(pickle.dumps(spec))
+    p = _python(textwrap.dedent(f"""
+        import pickle, sys
+        from pathlib import Path
+        from ssmr_study import plotting
+        print(plotting.skip_artist_docstrings())
+        from matplotlib.lines import Line2D
+        line = Line2D([0, 1], [0, 1])
+        line.set(color="red", lw=3.0, alpha=0.5)  # set() takes every property still
+        print(line.get_color(), line.get_linewidth(), line.get_alpha())
+        spec = pickle.loads(Path({str(tmp_path / 'spec.pkl')!r}).read_bytes())
+        plotting.draw(spec, Path({str(tmp_path / 'quick.png')!r}))
+        print(plotting.skip_artist_docstrings())  # matplotlib is imported now: no change
+        """))
+    assert p.stdout.split() == ["True", "red", "3.0", "0.5", "False"], p.stdout + p.stderr
+    plotting.draw(spec, tmp_path / "here.png")
+    assert np.array_equal(_pixels(tmp_path / "quick.png"), _pixels(tmp_path / "here.png"))
+
+
 def test_wanted_guesses_the_single_run_with_a_plot():
     assert wanted(RUN)
     assert wanted(["--params", "a.yaml", "--trajectory", "csv"])
@@ -110,23 +165,6 @@ def test_the_forked_process_draws_the_same_figure_as_in_process(tmp_path):
     assert a.shape == (990, 1320, 4) and np.array_equal(a, b)
     assert json.loads((tmp_path / "cli" / "metrics.json").read_text()) == \
         json.loads((tmp_path / "here" / "metrics.json").read_text())
-
-
-#: A script's start: ssmr_experiment's entry point, counting the processes forked to draw.
-_COUNTING = textwrap.dedent("""
-    import os, sys
-    from ssmr_study import experiment_cli, plot_process as pp
-    started, orig = [], pp.PlotProcess.__init__
-    def init(self):
-        orig(self)
-        started.append(self.pid)
-    pp.PlotProcess.__init__ = init
-    """)
-
-
-def _python(code: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=ENV, capture_output=True,
-                          text=True, timeout=patience(60))
 
 
 def test_the_console_script_entry_point_forks_too(tmp_path):
