@@ -19,6 +19,7 @@ import contextlib
 import os
 import pickle
 import select
+import signal
 import struct
 import sys
 import traceback
@@ -143,10 +144,15 @@ class PlotProcess:
         raise PlotError(f"{path}: not drawn: the drawing process {_ended(status)}")
 
     def close(self) -> None:
-        """End the process: cancelled if nothing was submitted; reaped."""
+        """End the process and reap it: killed if nothing was submitted (it holds nothing
+        but a blank figure, and may still be importing matplotlib), else once it is done
+        (a figure half written is no figure)."""
         if self._w is not None:
-            os.close(self._w)  # EOF: the child exits without drawing
+            os.close(self._w)
             self._w = None
+            if self.pid is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(self.pid, signal.SIGKILL)
         if self.pid is not None:
             self._reap()
 
