@@ -2,13 +2,15 @@
 
 Importing matplotlib and drawing the figure cost more than a short run itself. On a machine
 with a second core they need not wait for it: ``ssmr_experiment`` forks this process first
-(:func:`prestart`, before numpy and the run are imported: no thread exists yet, so the fork
-is safe), the child imports matplotlib and makes the blank figure
-(:func:`ssmr_study.plotting.blank`) while the parent imports, runs and computes the metrics,
-then draws what the parent sends through a pipe (:func:`ssmr_study.plotting.prepare`, a
-pickled dict of about 0.5 MB, whatever the run's length) while the parent writes the
-trajectory. The parent waits for it before it returns: the
-figure is complete when the command ends, and a failure to draw it is the command's error.
+(:func:`prestart`, once numpy is imported and before the run's modules are; only while the
+process has a single thread, so that the fork is safe: :mod:`ssmr_study.experiment_cli`).
+The child imports matplotlib and makes the blank figure (:func:`ssmr_study.plotting.blank`,
+:func:`~ssmr_study.plotting.warm_up`) while the parent imports, runs and computes the
+metrics, then draws what the parent sends through a pipe
+(:func:`ssmr_study.plotting.prepare`, a pickled dict of about 0.5 MB, whatever the run's
+length) while the parent writes the trajectory. The parent waits for it before it returns:
+the figure is complete when the command ends, and a failure to draw it is the command's
+error (:class:`PlotError`), said after the other outputs are written.
 
 This module imports nothing but the standard library, as it runs before the heavy imports.
 """
@@ -190,11 +192,21 @@ def wanted(argv: list[str]) -> bool:
     return not any(a.split("=", 1)[0] in _NO_PLOT for a in argv)
 
 
+def _threads() -> int:
+    """Threads of this process (1 where /proc does not say)."""
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:
+        return 1
+
+
 def prestart(argv: list[str]) -> None:
-    """Fork the drawing process now if ``argv`` will draw a plot and this system can fork
-    (else the figure is drawn in the command's own process)."""
+    """Fork the drawing process now if ``argv`` will draw a plot, this system can fork and
+    this process has a single thread (a fork copies only the calling thread: a lock another
+    one held would stay locked in the child); else the figure is drawn in the command's
+    own process."""
     global _early
-    if _early is None and hasattr(os, "fork") and wanted(argv):
+    if _early is None and hasattr(os, "fork") and wanted(argv) and _threads() == 1:
         try:
             _early = PlotProcess()
         except OSError:  # no process to spare: drawn in process

@@ -193,6 +193,37 @@ def test_a_figure_not_drawn_is_an_error_of_one_line_after_the_other_outputs(tmp_
     assert (tmp_path / "metrics.json").exists() and (tmp_path / "trajectory.parquet").exists()
 
 
+def test_no_fork_from_a_process_with_threads_and_numpy_without_them():
+    p = _python(textwrap.dedent(f"""
+        import threading
+        from ssmr_study import plot_process as pp
+        stop = threading.Event()
+        t = threading.Thread(target=stop.wait)
+        t.start()
+        pp.prestart({RUN!r})
+        print(pp.take() is None)  # drawn in process instead
+        stop.set()
+        t.join()
+        pp.prestart({RUN!r})
+        p = pp.take()
+        print(p is not None)
+        p.close()
+        """))
+    assert p.stdout.split() == ["True", "True"], p.stdout + p.stderr
+    # The entry point imports numpy before the fork (shared), without OpenBLAS's threads.
+    for extra, seen in (["--no-plot"], "1 False"), ([], "1 True"):
+        p = _python(textwrap.dedent(f"""
+            import sys
+            from ssmr_study import experiment_cli, plot_process as pp
+            def prestart(argv):
+                print(pp._threads(), 'numpy' in sys.modules)
+                sys.exit(0)
+            pp.prestart = prestart
+            experiment_cli.main({[*RUN, *extra]!r})
+            """))
+        assert p.stdout.strip() == seen, p.stdout + p.stderr
+
+
 def test_a_drawing_process_that_dies_is_reported(tmp_path):
     p = _python(textwrap.dedent(f"""
         import os, signal
