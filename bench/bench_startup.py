@@ -14,9 +14,11 @@
    CSV), the figure's data (numpy), importing matplotlib with the blank figure, drawing
    plot.png; each piece alone, one after the other.
 3. The command's steps as it takes them, for 10 s and 110 s: the time from the start at
-   which the plot's process is forked, the imports are done, the run is done, the figure's
-   data are sent, the other outputs are written, and plot.png is drawn (in the forked
-   process, which imported matplotlib meanwhile): the last two apart is what the plot adds.
+   which numpy is imported and the plot's process forked, the imports are done, the run is
+   done, the figure's data are sent, the other outputs are written, and plot.png is drawn
+   (in the forked process, which imported matplotlib meanwhile): the last two apart is what
+   the plot adds. And importing matplotlib as it is and as that process does (without the
+   artists' docstrings), in turn.
 
 The commands run as installed code runs, with Python's bytecode cache (PYTHONDONTWRITEBYTECODE
 dropped from the environment; the first run of each tree writes it).
@@ -115,8 +117,9 @@ with tempfile.TemporaryDirectory() as d:
     spec = plotting.prepare_run(res)
     T["the figure's data (plotting.prepare_run, numpy)"] = time.perf_counter() - t
     t = time.perf_counter()
+    plotting.skip_artist_docstrings()  # as in the plot's process
     fig = plotting.blank()
-    T["import matplotlib, blank figure (plotting.blank)"] = time.perf_counter() - t
+    T["import matplotlib (no artist docstrings), blank figure"] = time.perf_counter() - t
     t = time.perf_counter()
     plotting.draw(spec, Path(d) / "plot.png", fig)
     T["draw plot.png into it"] = time.perf_counter() - t
@@ -126,12 +129,14 @@ print(json.dumps(T))
 #: What the command does, in its order, with the time of each step from the start of the
 #: script (the interpreter's own start-up not included): the plot's process forked first.
 _TIMELINE = r"""
-import json, sys, time, tempfile
+import json, os, sys, time, tempfile
 t0 = time.perf_counter()
 T = {}
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as ssmr_study.experiment_cli
+import numpy
 from ssmr_study.plot_process import PlotProcess
 p = PlotProcess()
-T["plot process forked"] = time.perf_counter() - t0
+T["numpy imported, plot process forked"] = time.perf_counter() - t0
 from ssmr_study import experiment, plotting
 T["imports"] = time.perf_counter() - t0
 ctrl, sim = experiment.load_params(["config/paper_gamma8.yaml"])
@@ -148,6 +153,34 @@ with tempfile.TemporaryDirectory() as d:
     T["plot.png drawn"] = time.perf_counter() - t0
 print(json.dumps(T))
 """
+
+
+#: matplotlib's import (after numpy's), as it is and as the plot's process imports it.
+_MPL = r"""
+import sys, time
+import numpy
+from ssmr_study import plotting
+t = time.perf_counter()
+if sys.argv[1] == "skip":
+    plotting.skip_artist_docstrings()
+from matplotlib.figure import Figure
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+print(time.perf_counter() - t)
+"""
+
+
+def mpl_import(repeats: int) -> dict:
+    """Medians of importing matplotlib's Figure and Agg canvas, as it is and without the
+    artists' docstrings, in turn in fresh processes."""
+    out: dict[str, list[float]] = {"as it is": [], "without artist docstrings": []}
+    for _ in range(repeats):
+        for key, arg in (("as it is", "plain"), ("without artist docstrings", "skip")):
+            r = subprocess.run([sys.executable, "-c", _MPL, arg], cwd=ROOT, env=_env(),
+                               capture_output=True, text=True)
+            if r.returncode != 0:
+                raise RuntimeError(r.stderr[-2000:])
+            out[key].append(float(r.stdout.strip().splitlines()[-1]))
+    return {k: statistics.median(v) for k, v in out.items()}
 
 
 def timeline(duration: float, repeats: int) -> dict:
@@ -174,6 +207,7 @@ def budget(repeats: int) -> dict:
     out = {"phases_s": {k: statistics.median(x[k] for x in runs) for k in runs[0]},
            "load_median": statistics.median(loads), "repeats": repeats}
     out["timeline_s"] = {f"{d:g}": timeline(d, repeats) for d in (10.0, 110.0)}
+    out["import_matplotlib_s"] = mpl_import(repeats)
     return out
 
 
@@ -211,6 +245,10 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
     for dur, steps in data["budget"].get("timeline_s", {}).items():
         rows.append((f"ssmr_experiment's steps, {dur} s run (s from the start)",
                      " / ".join(f"{v:.2f}" for v in steps.values()), "; ".join(steps)))
+    mpl = data["budget"].get("import_matplotlib_s")
+    if mpl:
+        rows.append(("importing matplotlib after numpy (s)",
+                     " / ".join(f"{v:.2f}" for v in mpl.values()), "; ".join(mpl)))
     return rows
 
 
@@ -247,6 +285,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"start-up budget (in-process medians, load {res['budget']['load_median']:.1f}):")
     for k, v in res["budget"]["phases_s"].items():
         print(f"   {k:52} {v:6.3f} s")
+    print("importing matplotlib (Figure, Agg) after numpy: "
+          + ", ".join(f"{k} {v:.3f} s" for k, v in res["budget"]["import_matplotlib_s"].items()))
     for dur, steps in res["budget"]["timeline_s"].items():
         print(f"the command's steps, {dur} s run (from the script's start, the plot drawn in"
               " its forked process):")
