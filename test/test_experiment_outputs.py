@@ -195,7 +195,7 @@ def test_a_figure_not_drawn_is_an_error_of_one_line_after_the_other_outputs(tmp_
 
 def test_no_fork_from_a_process_with_threads_and_numpy_without_them():
     p = _python(textwrap.dedent(f"""
-        import threading
+        import threading, time
         from ssmr_study import plot_process as pp
         stop = threading.Event()
         t = threading.Thread(target=stop.wait)
@@ -204,6 +204,8 @@ def test_no_fork_from_a_process_with_threads_and_numpy_without_them():
         print(pp.take() is None)  # drawn in process instead
         stop.set()
         t.join()
+        while pp._threads() > 1:  # the thread's task leaves /proc just after join()
+            time.sleep(0.001)
         pp.prestart({RUN!r})
         p = pp.take()
         print(p is not None)
