@@ -207,7 +207,7 @@ def budget(repeats: int) -> dict:
     out = {"phases_s": {k: statistics.median(x[k] for x in runs) for k in runs[0]},
            "load_median": statistics.median(loads), "repeats": repeats}
     out["timeline_s"] = {f"{d:g}": timeline(d, repeats) for d in (10.0, 110.0)}
-    out["import_matplotlib_s"] = mpl_import(repeats)
+    out["import_matplotlib_s"] = mpl_import(max(repeats, 7))  # half a second each
     return out
 
 
