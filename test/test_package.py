@@ -139,11 +139,33 @@ ROS = ("rclpy", "rcl_interfaces", "nav_msgs", "geometry_msgs", "std_msgs", "std_
        "launch", "launch_ros")
 
 
-def _imports(path: Path) -> list[str]:
-    """Every module ``path`` imports, at the top or inside a function, as absolute names."""
+def _is_main_guard(node: ast.AST) -> bool:
+    """``if __name__ == "__main__":``"""
+    t = getattr(node, "test", None)
+    return (isinstance(node, ast.If) and isinstance(t, ast.Compare)
+            and isinstance(t.left, ast.Name) and t.left.id == "__name__"
+            and len(t.comparators) == 1 and isinstance(t.comparators[0], ast.Constant)
+            and t.comparators[0].value == "__main__")
+
+
+def _walk(tree: ast.AST, entry: bool):
+    """ast.walk, without what runs only as the program (``entry=False``)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        if not entry and _is_main_guard(node):
+            continue
+        yield node
+        todo.extend(ast.iter_child_nodes(node))
+
+
+def _imports(path: Path, entry: bool = True) -> list[str]:
+    """Every module ``path`` imports, at the top or inside a function, as absolute names;
+    ``entry=False``: not those under ``if __name__ == "__main__":`` (they run only when the
+    file is the program, never on an import, so they close no import circle)."""
     pkg = path.parent.name
     out = []
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _walk(ast.parse(path.read_text()), entry):
         if isinstance(node, ast.ImportFrom):
             if node.level == 0 and node.module:
                 base = node.module
@@ -184,7 +206,8 @@ def test_packages_import_only_the_layers_below_them_and_the_cores_no_ros():
 def test_no_import_circles():
     """No module reaches itself through imports, lazy ones inside functions included."""
     mods = _modules()
-    graph = {m: {i for i in _imports(p) if i in mods and i != m} for m, p in mods.items()}
+    graph = {m: {i for i in _imports(p, entry=False) if i in mods and i != m}
+             for m, p in mods.items()}
     done: set[str] = set()
 
     def visit(m: str, path: list[str]) -> None:
