@@ -74,3 +74,46 @@ class Capture:
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.shutdown(context=self.context)
+
+
+def run_lockstep_nodes(env: dict, tmp_path: Path, config: str, duration: float,
+                       ctrl_args=(), sim_args=(), extra_topics: dict | None = None,
+                       during=None, odom_rate: float = 50.0) -> Capture:
+    """The controller and the simulator as two processes, lock-step, from ``config`` for
+    ``duration`` s; a capture of ``odom`` and ``controller_state`` (and ``extra_topics``)
+    holding every message of the run. With ``extra_topics`` (``/diagnostics``), one more of
+    them after the run; ``during(cap)`` runs while the controller is still up."""
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Float64MultiArray
+
+    cap = Capture({"odom": Odometry, "controller_state": Float64MultiArray,
+                   **(extra_topics or {})})
+    # odom_timeout is wall clock: a lock-step stall behind a slow reader is no fault.
+    ctrl = start("ssmr_control.controller_node", "--ros-args", "--params-file", config,
+                 "-p", "odom_timeout:=10.0", "-p", "lockstep:=true", *ctrl_args,
+                 env=env, log=tmp_path / "ctrl.log")
+    sim = None
+    try:
+        assert cap.wait_for(lambda: cap.node.count_publishers("controller_state") >= 1, 30.0)
+        sim = start("ssmr_sim.sim_node", "--ros-args", "--params-file", config,
+                    "-p", "lockstep:=true", "-p", f"duration:={duration}",
+                    "-p", "wait_subscribers:=2", *sim_args,
+                    env=env, log=tmp_path / "sim.log")
+        assert sim.wait(timeout=patience(120)) == 0, (tmp_path / "sim.log").read_text()
+        n = round(duration * odom_rate) + 1
+        assert cap.wait_for(lambda: len(cap.msgs["odom"]) >= n
+                            and len(cap.msgs["controller_state"]) >= n, 20.0), (
+            len(cap.msgs["odom"]), len(cap.msgs["controller_state"]))
+        if extra_topics:
+            # /diagnostics comes at 1 Hz (wall clock): wait for one after the run.
+            k = len(cap.msgs["/diagnostics"])
+            assert cap.wait_for(lambda: len(cap.msgs["/diagnostics"]) > k, 10.0)
+        if during is not None:
+            during(cap)  # the controller still up, its odometry period measured
+    finally:
+        if sim is not None:
+            stop(sim)
+        ctrl_rc = stop(ctrl, signal.SIGINT)
+        cap.close()
+    assert ctrl_rc == 0, (tmp_path / "ctrl.log").read_text()
+    return cap

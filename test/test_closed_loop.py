@@ -121,6 +121,18 @@ def _errors(rows, goal):
     return pos, yaw
 
 
+def _scenario(goal, start, **overrides):
+    """A 25 s minitracker run from ``start`` to ``goal``: (rows, modes, path length)."""
+    ctrl, sim = load_params([MINI], {**overrides, "ssmr_controller.goal": goal,
+                                     "ssmr_sim.initial_pose": start})
+    rows, modes = _modes(ctrl, sim, 25.0)
+    c = closed_loop.COLUMNS
+    path = np.hypot(np.diff(rows[:, c.index("X")]), np.diff(rows[:, c.index("Y")])).sum()
+    pos, yaw = _errors(rows, ctrl.goal)
+    assert pos[-1] <= 0.01 and yaw[-1] <= 0.01 and modes[-1] == HOLDING  # ends at the goal
+    return rows, modes, path
+
+
 def test_minitracker_turns_approaches_turns_and_holds_at_rest():
     ctrl, sim = load_params([MINI])
     rows, modes = _modes(ctrl, sim, 12.0)
@@ -142,18 +154,12 @@ def test_facing_the_goal_with_its_heading_far_off_it_drives_there_then_turns():
     # heading 1.7 rad from the robot's; in one sweep the law drove 2.13 m for a 1.25 m move.
     goal = [-0.9030739758453166, 1.1324522582790744, 1.3421704739884612]
     start = [0.23915823555377314, 0.6207017003695883, -0.36506508328324516]
-    ctrl, sim = load_params([MINI], {"ssmr_controller.goal": goal,
-                                     "ssmr_sim.initial_pose": start})
-    rows, modes = _modes(ctrl, sim, 25.0)
+    _, modes, path = _scenario(goal, start)
     assert modes[0] == APPROACHING and not np.any(modes == ALIGNING)
     first = [int(np.argmax(modes == m)) for m in (APPROACHING, TRACKING, HOLDING)]
-    assert first == sorted(first) and modes[-1] == HOLDING
-    c = closed_loop.COLUMNS
-    path = np.hypot(np.diff(rows[:, c.index("X")]), np.diff(rows[:, c.index("Y")])).sum()
+    assert first == sorted(first)
     d0 = math.hypot(goal[0] - start[0], goal[1] - start[1])
     assert path <= 1.1 * d0, (path, d0)
-    pos, yaw = _errors(rows, ctrl.goal)
-    assert pos[-1] <= 0.01 and yaw[-1] <= 0.01
 
 
 def test_a_leg_gone_astray_restarts_and_ends_at_the_goal():
@@ -162,16 +168,10 @@ def test_a_leg_gone_astray_restarts_and_ends_at_the_goal():
     # than twice its fitted reach it now starts again, turns, approaches, and settles.
     goal = [2.0023259168285703, -4.444729514477147, -2.604040667228027]
     start = [2.7860160203332933, -5.64877411902865, -2.559119132891717]
-    ctrl, sim = load_params([MINI], {"ssmr_controller.goal": goal,
-                                     "ssmr_sim.initial_pose": start, "ssmr_sim.seed": 0})
-    rows, modes = _modes(ctrl, sim, 25.0)
+    _, modes, path = _scenario(goal, start, **{"ssmr_sim.seed": 0})
     tracking = np.nonzero(modes == TRACKING)[0]
     assert np.any(modes[tracking[0]:] == ALIGNING)  # restarted after its first tracking leg
-    c = closed_loop.COLUMNS
-    path = np.hypot(np.diff(rows[:, c.index("X")]), np.diff(rows[:, c.index("Y")])).sum()
     assert path < 3.0, path
-    pos, yaw = _errors(rows, ctrl.goal)
-    assert pos[-1] <= 0.01 and yaw[-1] <= 0.01 and modes[-1] == HOLDING
 
 
 def test_an_approach_that_passed_the_goal_restarts_and_ends_at_it():
@@ -183,16 +183,10 @@ def test_an_approach_that_passed_the_goal_restarts_and_ends_at_it():
     start = [-2.9053030057773093, -2.9652968375062243, 1.1363323300008776]
     noise = {"ssmr_sim.odom_noise_position": 0.003, "ssmr_sim.odom_noise_heading": 0.006,
              "ssmr_sim.odom_noise_linear": 0.015, "ssmr_sim.odom_noise_angular": 0.06}
-    ctrl, sim = load_params([MINI], {**noise, "ssmr_controller.goal": goal,
-                                     "ssmr_sim.initial_pose": start, "ssmr_sim.seed": 0})
-    rows, modes = _modes(ctrl, sim, 25.0)
+    _, modes, path = _scenario(goal, start, **noise, **{"ssmr_sim.seed": 0})
     approach = np.nonzero(modes == APPROACHING)[0]
     assert np.any(modes[approach[0]:] == ALIGNING)  # the approach restarted
-    c = closed_loop.COLUMNS
-    path = np.hypot(np.diff(rows[:, c.index("X")]), np.diff(rows[:, c.index("Y")])).sum()
     assert path < 2.0, path
-    pos, yaw = _errors(rows, ctrl.goal)
-    assert pos[-1] <= 0.01 and yaw[-1] <= 0.01 and modes[-1] == HOLDING
 
 
 def test_pushed_out_of_the_hold_it_comes_back_within_5_s():

@@ -11,18 +11,14 @@
 """
 
 import math
-import signal
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from nav_msgs.msg import Odometry
-from patience import patience
-from std_msgs.msg import Float64MultiArray
 
 from ssmr_control.controller_node import STATE_FIELDS
 from ssmr_control.law_types import FAILED, HOLDING
 
 from conftest import ROOT
-from rosproc import Capture, start, stop
+from rosproc import run_lockstep_nodes
 
 CONFIG = str(ROOT / "config" / "minitracker.yaml")
 MODE, V_X, OMEGA = (STATE_FIELDS.index(k) for k in ("mode", "v_x", "omega"))
@@ -30,36 +26,8 @@ A_V, A_W = 2.5, 3.2
 
 
 def _run(ros_env, tmp_path, duration, ctrl_args, sim_args, extra_topics=None, during=None):
-    cap = Capture({"odom": Odometry, "controller_state": Float64MultiArray,
-                   **(extra_topics or {})})
-    ctrl = start("ssmr_control.controller_node", "--ros-args", "--params-file", CONFIG,
-                 "-p", "odom_timeout:=10.0", "-p", "lockstep:=true", *ctrl_args,
-                 env=ros_env, log=tmp_path / "ctrl.log")
-    sim = None
-    try:
-        assert cap.wait_for(lambda: cap.node.count_publishers("controller_state") >= 1, 30.0)
-        sim = start("ssmr_sim.sim_node", "--ros-args", "--params-file", CONFIG,
-                    "-p", "lockstep:=true", "-p", f"duration:={duration}",
-                    "-p", "wait_subscribers:=2", *sim_args,
-                    env=ros_env, log=tmp_path / "sim.log")
-        assert sim.wait(timeout=patience(120)) == 0, (tmp_path / "sim.log").read_text()
-        n = round(duration * 50) + 1
-        assert cap.wait_for(lambda: len(cap.msgs["odom"]) >= n
-                            and len(cap.msgs["controller_state"]) >= n, 20.0), (
-            len(cap.msgs["odom"]), len(cap.msgs["controller_state"]))
-        if extra_topics:
-            # /diagnostics comes at 1 Hz (wall clock): wait for one after the run.
-            k = len(cap.msgs["/diagnostics"])
-            assert cap.wait_for(lambda: len(cap.msgs["/diagnostics"]) > k, 10.0)
-        if during is not None:
-            during(cap)  # the controller still up, its odometry period measured
-    finally:
-        if sim is not None:
-            stop(sim)
-        ctrl_rc = stop(ctrl, signal.SIGINT)
-        cap.close()
-    assert ctrl_rc == 0, (tmp_path / "ctrl.log").read_text()
-    return cap
+    return run_lockstep_nodes(ros_env, tmp_path, CONFIG, duration, ctrl_args, sim_args,
+                              extra_topics, during)
 
 
 def test_acceleration_limits_lockstep_ends_holding_within_the_tolerances(ros_env, tmp_path):
