@@ -13,8 +13,8 @@ scenario on the same plant, driver and noise, through ``ssmr_study.experiment.si
   second is Nav2's velocity smoother default) with the stabilizer's ``accel_max`` set to them;
 * ``accel 1/6, accel_max +20%``, ``accel 2.5/3.2, accel_max +20%``: the same limits, the
   stabilizer told 20 % looser ones (a user who got them slightly wrong);
-* ``lag``: 50 ms command delay + 20 ms odometry delay; ``latency 0.07``: the same lag, the
-  stabilizer's ``latency`` set to their sum;
+* ``lag``: 50 ms command delay + 20 ms odometry delay; ``lag_70ms.yaml``: the same lag, the
+  stabilizer with config/lag_70ms.yaml over minitracker.yaml (k1 12, latency 0.04);
 * ``noise x3``: odometry noise three times minitracker.yaml's;
 * ``20 Hz``: odometry (and control) at 20 Hz;
 * ``slippery``: lateral friction mu halved;
@@ -76,6 +76,13 @@ def _accel(a_v: float, a_w: float, told: float) -> dict[str, Any]:
             "ssmr_controller.accel_max": [told * a_v, told * a_w]}
 
 
+def _overlay(name: str) -> dict[str, Any]:
+    """The controller settings of a config overlay (config/NAME), as ``--set`` keys."""
+    doc = yaml.safe_load((ROOT / "config" / name).read_text())
+    return {f"ssmr_controller.{k}": v
+            for k, v in doc["/**/ssmr_controller"]["ros__parameters"].items()}
+
+
 def _noise(k: float) -> dict[str, Any]:
     _, sim = load_params([str(MINITRACKER)])
     return {f"ssmr_sim.odom_noise_{n}": k * getattr(sim, f"odom_noise_{n}")
@@ -91,7 +98,7 @@ def conditions() -> dict[str, dict[str, Any]]:
         "accel 1/6, accel_max +20%": _accel(1.0, 6.0, 1.2),
         "accel 2.5/3.2, accel_max +20%": _accel(2.5, 3.2, 1.2),
         "lag 50+20 ms": LAG,
-        "lag 50+20 ms, latency 0.07": {**LAG, "ssmr_controller.latency": 0.07},
+        "lag 50+20 ms, lag_70ms.yaml": {**LAG, **_overlay("lag_70ms.yaml")},
         "noise x3": _noise(3.0),
         "20 Hz odometry": {"ssmr_sim.odom_rate": 20.0},
         "slippery (mu/2)": {"ssmr_sim.mu": [0.5 * m for m in sim.mu]},

@@ -15,10 +15,10 @@
    plot.png; each piece alone, one after the other.
 3. The command's steps as it takes them, for 10 s and 110 s: the time from the start at
    which numpy is imported and the plot's process forked, the imports are done, the run is
-   done, the figure's data are sent, the other outputs are written, and plot.png is drawn
-   (in the forked process, which imported matplotlib meanwhile): the last two apart is what
-   the plot adds. And importing matplotlib as it is and as that process does (without the
-   artists' docstrings), in turn.
+   done, the figure's data are sent, the metrics are computed, the other outputs are
+   written, and plot.png is drawn (in the forked process and its helper, which imported
+   matplotlib meanwhile): the last two apart is what the plot adds. And importing
+   matplotlib as it is and as that process does (without the artists' docstrings), in turn.
 
 The commands run as installed code runs, with Python's bytecode cache (PYTHONDONTWRITEBYTECODE
 dropped from the environment; the first run of each tree writes it).
@@ -103,8 +103,7 @@ T["run 10 s, compiled: first call (load the cache)"] = time.perf_counter() - t
 t = time.perf_counter()
 experiment.simulate(ctrl, sim, 10.0, 2000.0, compiled=True)
 T["run 10 s, compiled, cached"] = time.perf_counter() - t; t = time.perf_counter()
-m = experiment.compute_metrics(res.run_data(), ctrl.goal, epsilon=ctrl.epsilon, k2=ctrl.k2,
-                               gamma=ctrl.gamma, a=sim.a, b=sim.b, control_rate=2000.0)
+experiment.measure(res)  # the metrics again, in one compiled pass now that numba is loaded
 T["metrics (compiled)"] = time.perf_counter() - t
 with tempfile.TemporaryDirectory() as d:
     t = time.perf_counter()
@@ -140,12 +139,14 @@ T["numpy imported, plot process forked"] = time.perf_counter() - t0
 from ssmr_study import experiment, plotting
 T["imports"] = time.perf_counter() - t0
 ctrl, sim = experiment.load_params(["config/paper_gamma8.yaml"])
-res = experiment.simulate(ctrl, sim, float(sys.argv[1]), 2000.0, compiled=None)
-T["run done (+ metrics)"] = time.perf_counter() - t0
+res = experiment.run_loop(ctrl, sim, float(sys.argv[1]), 2000.0, compiled=None)
+T["run done"] = time.perf_counter() - t0
 from pathlib import Path
 with tempfile.TemporaryDirectory() as d:
     p.submit(plotting.prepare_run(res), Path(d) / "plot.png")
     T["figure's data sent"] = time.perf_counter() - t0
+    experiment.measure(res)
+    T["metrics computed"] = time.perf_counter() - t0
     (Path(d) / "metrics.json").write_text(json.dumps(res.metrics))
     experiment.write_trajectory(res.data, Path(d) / "trajectory.parquet")
     T["metrics.json, trajectory.parquet written"] = time.perf_counter() - t0

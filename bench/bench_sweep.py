@@ -85,31 +85,37 @@ def warm(cluster: Cluster) -> None:
         run_sweep(small, Path(d), run_point, cluster=cluster, batch=1, progress=False)
 
 
-def cpu_now(cluster: Cluster) -> float:
-    """CPU seconds so far of the workers and of this process (client and scheduler)."""
+def cpu_now(cluster: Cluster, procs: DaskProcesses | None = None) -> float:
+    """CPU seconds so far of this process (the client; the embedded cluster's scheduler and
+    nannies) and of the workers, or of every process of ``procs`` (scheduler, nannies,
+    workers)."""
+    if procs is not None:
+        return procs.cpu() + time.process_time()
     return sum(cluster.client.run(time.process_time).values()) + time.process_time()
 
 
-def dask_sweep(cluster: Cluster, plan: Plan, batch: int | None, repeats: int) -> dict:
+def dask_sweep(cluster: Cluster, plan: Plan, batch: int | None, repeats: int,
+               procs: DaskProcesses | None = None) -> dict:
     """The fastest of ``repeats`` sweeps (a busy machine only ever slows a pass down), with
     the CPU it took: ``cores_used`` = CPU / wall shows how much of the machine it got."""
     passes = []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as d:
-            c0 = cpu_now(cluster)
+            c0 = cpu_now(cluster, procs)
             t0 = time.perf_counter()
             res = run_sweep(plan, Path(d), run_point, cluster=cluster, batch=batch,
                             progress=False)
             wall = time.perf_counter() - t0
-            passes.append((wall, cpu_now(cluster) - c0))
+            passes.append((wall, cpu_now(cluster, procs) - c0))
         assert res.ran == plan.size() and not res.failed
-    from ssmr_study.sweep import auto_batch
+    from ssmr_study.sweep import batch_sizes
 
     wall, cpu = min(passes)
+    sizes = batch_sizes(plan.size(), cluster.n_workers, batch)
     return {"workers": cluster.n_workers, "wall_s": wall, "wall_s_all": [w for w, _ in passes],
             "runs_per_s": plan.size() / wall, "cpu_s": cpu, "cores_used": cpu / wall,
             "cpu_ms_per_run": 1e3 * cpu / plan.size(),
-            "batch": batch or auto_batch(plan.size(), cluster.n_workers)}
+            "batch": batch or f"{max(sizes)}..{min(sizes)}", "tasks": len(sizes)}
 
 
 def overhead(cluster: Cluster, n: int, run_ms: float) -> dict:
@@ -133,16 +139,20 @@ def overhead(cluster: Cluster, n: int, run_ms: float) -> dict:
 
 class DaskProcesses:
     """``dask scheduler`` and ``workers`` x ``dask worker --nthreads 1`` as processes on
-    127.0.0.1 (the ``--scheduler`` case), each in its own session; :meth:`close` ends them."""
+    127.0.0.1 (the ``--scheduler`` case), each in its own session; :meth:`close` ends them.
+    ``tuned``: with the sweep's Dask settings in their environment, as bench/README.md and
+    ``python -m ssmr_study.dask_setup`` tell users to start them; else Dask's defaults."""
 
-    def __init__(self, tmp: Path, workers: int = 1) -> None:
+    def __init__(self, tmp: Path, workers: int = 1, tuned: bool = True) -> None:
         import signal
         import subprocess
+
+        from ssmr_study.dask_setup import environment
 
         self._signal, self._sp = signal, subprocess
         dask = str(Path(sys.executable).with_name("dask"))
         sfile = tmp / "scheduler.json"
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env = dict(os.environ, PYTHONUNBUFFERED="1", **(environment() if tuned else {}))
         self.procs = [subprocess.Popen(
             [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address",
              ":0", "--scheduler-file", str(sfile)], env=env, cwd=ROOT,
@@ -158,6 +168,23 @@ class DaskProcesses:
                  "--no-dashboard"], env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL, start_new_session=True))
 
+    def cpu(self) -> float:
+        """CPU seconds so far of every live process of their sessions (a worker's nanny
+        and the worker it started included)."""
+        groups = {p.pid for p in self.procs}
+        tck = os.sysconf("SC_CLK_TCK")
+        total = 0
+        for d in Path("/proc").iterdir():
+            if not d.name.isdigit():
+                continue
+            try:
+                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(f[3]) in groups:  # the session id: each process was started in its own
+                total += int(f[11]) + int(f[12])
+        return total / tck
+
     def close(self) -> None:
         for p in reversed(self.procs):
             try:
@@ -170,17 +197,17 @@ class DaskProcesses:
                     pass
 
 
-def scheduler_sweep(plan: Plan, repeats: int) -> dict:
+def scheduler_sweep(plan: Plan, repeats: int, tuned: bool = True) -> dict:
     """The sweep on one ``dask worker`` process behind a ``dask scheduler`` process."""
     with tempfile.TemporaryDirectory() as d:
-        procs = DaskProcesses(Path(d), workers=1)
+        procs = DaskProcesses(Path(d), workers=1, tuned=tuned)
         try:
             with Cluster(scheduler=procs.address) as cluster:
                 end = time.monotonic() + 60
                 while cluster.n_workers < 1 and time.monotonic() < end:
                     time.sleep(0.1)
                 warm(cluster)
-                return dask_sweep(cluster, plan, None, repeats)
+                return dask_sweep(cluster, plan, None, repeats, procs)
         finally:
             procs.close()
 
@@ -244,7 +271,8 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
     rows: list[tuple[str, str, str]] = []
     base = data["serial"]["runs_per_s"]
     for k, label in (("1", "1 worker"), ("2", "2 workers"), ("2_batch1", "2 workers, 1 run/task"),
-                     ("scheduler_1", "--scheduler, 1 dask worker process")):
+                     ("scheduler_1", "--scheduler, 1 dask worker process"),
+                     ("scheduler_1_defaults", "--scheduler, Dask's default settings")):
         if k not in data["dask"]:
             continue
         d = data["dask"][k]
@@ -282,6 +310,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="passes of each Dask sweep, the fastest counts (2)")
     ap.add_argument("--scheduler", action="store_true",
                     help="also the sweep on a 'dask scheduler' + one 'dask worker' process")
+    ap.add_argument("--scheduler-defaults", action="store_true",
+                    help="with --scheduler: also with Dask's default settings in those processes")
     ap.add_argument("--big", type=int, default=0, metavar="N",
                     help="also one sweep of N runs of 10 s on 2 workers, start to end (0: no)")
     ap.add_argument("--json", type=Path)
@@ -309,6 +339,8 @@ def main(argv: list[str] | None = None) -> int:
                                     before["runs_per_s"])
     if args.scheduler:
         res["dask"]["scheduler_1"] = scheduler_sweep(plan, args.repeats)
+        if args.scheduler_defaults:
+            res["dask"]["scheduler_1_defaults"] = scheduler_sweep(plan, args.repeats, False)
     if args.big:
         res["big"] = big_sweep(args.big, 10.0)
     after = serial(plan)
@@ -365,7 +397,11 @@ def show(r: dict) -> None:
           f"{1.0:9.2f}  {s['before']['runs_per_s']:.2f} before, {s['after']['runs_per_s']:.2f}"
           f" after (the faster counts); {s['cpu_ms_per_run']:.1f} ms CPU per run")
     for k, label in (("1", "Dask, 1 worker"), ("2", "Dask, 2 workers"),
-                     ("2_batch1", "Dask, 2 workers, 1 run per task")):
+                     ("2_batch1", "Dask, 2 workers, 1 run per task"),
+                     ("scheduler_1", "--scheduler, 1 'dask worker'"),
+                     ("scheduler_1_defaults", "  the same, Dask's defaults")):
+        if k not in r["dask"]:
+            continue
         d = r["dask"][k]
         note = (f"batch {d['batch']}" + (f", cluster start {d['cluster_start_s']:.2f} s (once)"
                                           if "cluster_start_s" in d else ""))
@@ -380,6 +416,11 @@ def show(r: dict) -> None:
           f"({o['tasks_per_s']:.0f} empty tasks/s on 2 workers), round trip "
           f"{o['round_trip_ms_p50']:.2f} ms; = {100 * o['fraction_of_one_run']:.1f} % of one run"
           f"; under 5 % from {o['batch_for_5pct']} runs per task")
+    if "big" in r:
+        b = r["big"]
+        print(f"sweep of {b['runs']} runs of {b['duration_s']:g} s on {b['workers']} workers, "
+              f"start to end: {b['wall_s']:.1f} s ({b['runs_per_s']:.0f} runs/s; load "
+              f"{b['load_at_start']:.2f} -> {b['load_at_end']:.2f})")
     t = r["tune"]
     print(f"tuner: {t['trials_per_s']:.2f} trials/s ({t['trials']} trials x "
           f"{t['runs_per_trial']} runs, {t['parallel']} at a time, {t['workers']} workers) = "

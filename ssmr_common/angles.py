@@ -10,7 +10,13 @@ _TWO_PI = 2.0 * math.pi
 @jitable
 def wrap(angle: float) -> float:
     """Angle in [-pi, pi)."""
-    return (angle + math.pi) % _TWO_PI - math.pi
+    y = angle + math.pi
+    # Inside [0, 2 pi) the modulo gives y itself to the bit (only -0.0 becomes +0.0, and both
+    # minus pi are -pi): skip it, as most angles are in range. Compiled, numba's float modulo
+    # is an x87 loop (numba_fmod), 7 % of the paper loop's time (issue 20).
+    if not 0.0 <= y < _TWO_PI:
+        y = y % _TWO_PI
+    return y - math.pi
 
 
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:

@@ -255,3 +255,55 @@ def compile_fast(fn: F, **options: Any) -> F:
         return nb.njit(cache=False, **options)(fn)
     finally:
         nb.config.CACHE_DIR = old
+
+
+# -- calling a compiled function ----------------------------------------------------------
+_SCALARS = frozenset((float, int, bool))
+
+
+def _kind(a: Any) -> Any:
+    """What numba's type of ``a`` depends on, cheaply; None where not known here."""
+    t = type(a)
+    if t in _SCALARS:
+        return t
+    if isinstance(a, tuple):  # a NamedTuple of scalars (the cores' constants and states)
+        kinds = tuple(map(type, a))
+        return (t, kinds) if _SCALARS.issuperset(kinds) else None
+    if t.__name__ == "ndarray":
+        f = a.flags
+        return (t, a.dtype.str, a.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
+    return None
+
+
+class Direct:
+    """A compiled function called without numba's typing of its arguments where it can be.
+
+    numba's dispatcher types every argument at every call; a NamedTuple it types field by
+    field, in Python (the closed loop's seven, 144 fields: about 25 us a call, 4 us
+    through the compiled wrapper). Here a call whose arguments have the kinds (types, and
+    for arrays dtype, dimensions, layout and flags) of an earlier call goes straight to the
+    compiled wrapper numba chose for that one; any other call goes through the dispatcher.
+    """
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.fn = fn
+        self._entries: dict[tuple, Callable[..., Any]] = {}
+
+    def __call__(self, *args: Any) -> Any:
+        key = tuple(map(_kind, args))
+        entry = self._entries.get(key)
+        if entry is not None:
+            return entry(*args)
+        out = self.fn(*args)
+        if None not in key:
+            try:
+                sig = tuple(self.fn.typeof_pyval(a) for a in args)
+                self._entries[key] = self.fn.overloads[sig].entry_point
+            except (AttributeError, KeyError):  # another numba: the dispatcher each time
+                self._entries[key] = self.fn
+        return out
+
+
+def direct(fn: F) -> F:
+    """``fn`` (from :func:`compile_fast`) as a :class:`Direct` when compiled, else itself."""
+    return Direct(fn) if is_compiled(fn) else fn  # type: ignore[return-value]

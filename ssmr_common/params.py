@@ -12,6 +12,7 @@ import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
+from functools import cached_property
 from typing import Any
 
 
@@ -38,7 +39,7 @@ class Param:
     choices: tuple[str, ...] | None = None
     read_only: bool = False  # True: cannot change while the node runs
 
-    @property
+    @cached_property  # checked on every build of a parameter set (sweeps build one per run)
     def kind(self) -> str:
         d = self.default
         if isinstance(d, bool):
@@ -94,23 +95,24 @@ class Param:
         return self._number(value, int if kind == "int" else float)
 
     def _number(self, value: Any, typ: type) -> float | int:
-        got = _shown(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(self.name, f"must be a number, {self.range_text()} (got {got})")
+            raise ParameterError(self.name, f"must be a number, {self.range_text()} "
+                                 f"(got {_shown(value)})")
         try:
             if typ is int and not float(value).is_integer():
-                raise ParameterError(self.name, f"must be an integer (got {got})")
+                raise ParameterError(self.name, f"must be an integer (got {_shown(value)})")
             v = typ(value)
         except OverflowError:  # an integer beyond float range (YAML has no size limit)
-            raise ParameterError(self.name, f"must be finite, {self.range_text()} (got {got})"
-                                 ) from None
+            raise ParameterError(self.name, f"must be finite, {self.range_text()} "
+                                 f"(got {_shown(value)})") from None
         if not math.isfinite(v):
-            raise ParameterError(self.name, f"must be finite, {self.range_text()} (got {got})")
+            raise ParameterError(self.name, f"must be finite, {self.range_text()} "
+                                 f"(got {_shown(value)})")
         bad = (self.lo is not None and (v <= self.lo if self.lo_open else v < self.lo)) or (
             self.hi is not None and v > self.hi
         )
         if bad:
-            raise ParameterError(self.name, f"must be {self.range_text()} (got {got})")
+            raise ParameterError(self.name, f"must be {self.range_text()} (got {_shown(value)})")
         return v
 
 
@@ -128,6 +130,7 @@ class Spec:
 
     def __init__(self, params: Iterable[Param]) -> None:
         self.params: dict[str, Param] = {p.name: p for p in params}
+        self._defaults: dict[str, Any] | None = None
 
     def __iter__(self):
         return iter(self.params.values())
@@ -151,7 +154,10 @@ class Spec:
         return "unknown parameter, " + self.hint(name)
 
     def defaults(self) -> dict[str, Any]:
-        return {p.name: p.check(p.default) for p in self}
+        # Checked once: the defaults are immutable values (numbers, strings, tuples).
+        if self._defaults is None:
+            self._defaults = {p.name: p.check(p.default) for p in self}
+        return dict(self._defaults)
 
     def validate(self, values: Mapping[str, Any], *, strict: bool = True) -> dict[str, Any]:
         """Defaults overlaid with ``values``, each checked. Unknown names are refused when strict."""

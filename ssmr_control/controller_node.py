@@ -8,7 +8,8 @@ remapping work.
   (geometry_msgs/PoseStamped, e.g. RViz2's "2D Goal Pose");
 * pub ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``stamped:=true``),
   ``controller_state`` (std_msgs/Float64MultiArray, fields named in
-  ``layout.dim[0].label``), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz),
+  ``layout.dim[0].label``), ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, at the
+  first sample, then 1 Hz),
   ``markers`` (visualization_msgs/MarkerArray: the goal and the (46) bound, on each change
   and at 1 Hz); QoS in ``ssmr_ros/qos.py`` (``lockstep`` keeps every command);
 * service ``~/enable`` (std_srvs/SetBool): off publishes one stop, then nothing.
@@ -376,6 +377,8 @@ class ControllerNode(Node):
         self._publish_cmd(out.v_x, out.omega, st)
         self._stopped = False
         self.samples += 1
+        if self.samples == 1:  # the status from the first sample on, not a second later
+            self._publish_diagnostics()
         if out.kappa < 1.0:
             self.saturated_samples += 1
         if not self._state_listened:

@@ -46,7 +46,9 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
 * ``z3_deadband``: the z3 loop (33) acts on ``z3`` outside ``[-d, d]`` only (doubled once the
   schedule is spent, where a sweep at amplitude eps would only chatter).
 * ``accel_max``: the command changes by at most ``a T`` per sample; the time scaling slows
-  so that the state follows the command sent (:func:`accel_limit`).
+  so that the state follows the command sent (:func:`accel_limit`). Where the limits would
+  hold the law's turns below ``omega_max`` (:func:`turn_capped`), the aligning turn is a
+  rest-to-rest turn at them instead (:func:`turn_command`).
 * ``latency``: the law acts on the pose carried ``latency`` ahead by the last command
   (:func:`ahead`), the pose that the command it computes will meet (a Smith predictor).
 * ``progress_timeout`` / ``progress_distance``: a progress check (:func:`_progress`); no
@@ -88,6 +90,7 @@ _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
 _ASTRAY = 2.0  # times the fitted reach psi2(0): a leg whose robot is farther off restarts
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
 _REVERSAL = 0.15  # s: under accel_max, speeds the limits stop within this (see braking_limits)
+_TURN_SHARE = 0.5  # of accel_max's angular limit that the aligning turn brakes with (turn_command)
 
 
 # -- state -------------------------------------------------------------------------------------
@@ -393,7 +396,51 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
         s = _progress(c, s, X, Y, theta)
         if s.mode == FAILED:
             return _hold(c, s, prev, period, FAILED)
+    if s.mode == ALIGNING and turn_capped(c):
+        return _turn(c, s, prev, X, Y, theta, period)
     return _law(c, s, prev, X, Y, theta, period)
+
+
+@jitable
+def turn_capped(c: LawConsts) -> bool:
+    """Whether ``accel_max`` holds the law's turns below ``omega_max`` (:func:`braking_limits`'
+    reversal cap ``a_omega _REVERSAL``): then the aligning turn is profiled instead."""
+    return c.acc_w > 0.0 and (c.omega_max <= 0.0 or c.acc_w * _REVERSAL < c.omega_max)
+
+
+@jitable
+def turn_command(c: LawConsts, prev: Command, err: float,
+                 period: float) -> tuple[float, float]:
+    """``(v_x, omega)`` of a rest-to-rest turn by ``err`` (rad) under ``accel_max``: ``omega``
+    toward ``sqrt(2 a |err|)`` (the speed braking at ``a`` stops from within ``err``; ``a`` is
+    ``_TURN_SHARE`` of the limit, a margin for the delays between command and wheels), within
+    ``omega_max``, changed by at most ``a_omega T`` from the last; ``v_x`` ramped to zero."""
+    target = math.sqrt(2.0 * _TURN_SHARE * c.acc_w * abs(err))
+    if c.omega_max > 0.0:
+        target = min(target, c.omega_max)
+    target = math.copysign(target, err)
+    dw = c.acc_w * max(period, 0.0)
+    w = min(max(target, prev.omega - dw), prev.omega + dw)
+    v, _ = ramp_down(c, prev, period)
+    return v, w
+
+
+@jitable
+def _turn(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
+          period: float) -> tuple[LawState, Command]:
+    """The aligning turn under ``accel_max``: a pure rotation to the leg's heading at the
+    limits (:func:`turn_command`) rather than the law's sweep, which the braking caps of
+    :func:`braking_limits` would hold to ``a_omega _REVERSAL``; the oscillator stands still
+    (the approach is fitted afresh when the turn ends)."""
+    th_err = wrap(theta - s.lgth)
+    v, w = turn_command(c, prev, -th_err, period)
+    x1, x2, x3, _ = to_x(X, Y, theta, th_err, s.lgx, s.lgy)  # (21)-(22), for the record
+    held = LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, 0.0, 0.0, s.g10,
+                    s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t,
+                    s.fx, s.fy, s.fth)
+    cmd = Command(v, w, v, w, abs(v * w) / c.gamma, 1.0, x1, x2, x3, x1, x2, x3, 0.0, 0.0,
+                  s.xi1, s.xi2, 0.0, s.tau, th_err, 0.0, s.mode)
+    return held, cmd
 
 
 @jitable

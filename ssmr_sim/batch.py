@@ -25,6 +25,7 @@ The same pieces make a full closed loop: see :func:`run_driver_py` for the calls
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -78,18 +79,32 @@ def driver_setup(sim: SimParams, messages: int, odom_rate: float | None = None, 
     """Constants, initial states, buffers and the noise draws of ``messages`` odometry
     messages for a run of ``sim`` (``odom_rate`` overrides its rate, as in ``simulate``);
     the buffers as numpy arrays (for compiled code) or, ``lists``, Python lists."""
-    if odom_rate is not None:  # checked as replace(sim, odom_rate=...) would, alone
-        odom_rate = SIM_SPEC["odom_rate"].check(float(odom_rate))
-    dc = driver_consts(sim, odom_rate)
-    plant = make_plant(sim)
-    ps = PlantVec(*(float(x) for x in plant.vec()))  # one signature for numba: all floats
-    queue = [0.0] * (QUEUE_STRIDE * queue_capacity(dc))
-    hist = [0.0] * (HIST_STRIDE * hist_capacity(dc))
+    dc, pc, ps = _consts(sim, None if odom_rate is None else float(odom_rate))
+    nq = QUEUE_STRIDE * queue_capacity(dc)
+    nh = HIST_STRIDE * hist_capacity(dc)
+    if lists:
+        queue, hist = [0.0] * nq, [0.0] * nh
+    else:
+        queue, hist = np.zeros(nq), np.zeros(nh)
     ds = driver_start(dc, ps, hist)
     noise = draw_noise(sim.seed, messages) if dc.noisy else []
     if not lists:
-        queue, hist, noise = (np.array(x, dtype=np.float64) for x in (queue, hist, noise))
-    return DriverSetup(dc, plant.consts, ds, ps, queue, hist, noise)
+        noise = np.array(noise, dtype=np.float64)
+    return DriverSetup(dc, pc, ds, ps, queue, hist, noise)
+
+
+@functools.lru_cache(maxsize=64)
+def _consts(sim: SimParams, odom_rate: float | None) -> tuple[DriverConsts, PlantConsts,
+                                                              PlantVec]:
+    """The constants and the initial plant state of a run of ``sim`` (immutable: kept for
+    the next run of the same parameters, as a sweep's or a benchmark's runs are; building
+    them is a third of a compiled run's set-up)."""
+    if odom_rate is not None:  # checked as replace(sim, odom_rate=...) would, alone
+        odom_rate = SIM_SPEC["odom_rate"].check(odom_rate)
+    dc = driver_consts(sim, odom_rate)
+    plant = make_plant(sim)
+    ps = PlantVec(*(float(x) for x in plant.vec()))  # one signature for numba: all floats
+    return dc, plant.consts, ps
 
 
 @jit.jitable

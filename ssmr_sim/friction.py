@@ -84,7 +84,7 @@ def _force(v: float, pts: list[tuple[float, float]], side: int = 0) -> float:
     return axle_force(v, p1, f1, p2, f2, side)
 
 
-@jitable
+@jitable(inline=True)  # once or twice per plant step: a call costs more than its branches
 def coulomb_next(v: float, t_left: float, i: int, drive: float, p1: float, f1: float,
                  p2: float, f2: float
                  ) -> tuple[float, float, float, float, float, int, bool]:

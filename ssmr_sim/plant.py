@@ -104,7 +104,7 @@ def kinematic_consts(robot: RobotParams, friction: str = "coulomb", tanh_slope: 
                        float(robot.f_rear), float(robot.f_front), float(tanh_slope))
 
 
-@jitable
+@jitable(inline=True)  # once per piece of a plant step: see coulomb_next
 def _cs(phi: float) -> tuple[float, float, float, float]:
     """``(C0, S0, C1, S1)`` with ``E0 = d (C0 + i S0)``, ``E1 = d^2 (C1 + i S1)``, ``phi = omega d``.
 

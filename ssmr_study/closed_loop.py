@@ -16,6 +16,7 @@ is active, else :func:`run`.
 
 from __future__ import annotations
 
+import functools
 import threading
 from typing import Any
 
@@ -148,20 +149,30 @@ def run_law(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | N
     """``n`` odometry periods of the stabilizer on the simulated robot, through the
     compiled loop (interpreted when numba is off): the rows of :func:`run`, as an array
     (``rows`` if given: at least ``n + 1`` rows of float64, filled and returned sliced)."""
-    fn = _compiled.get("run_law")
+    fn = _compiled.get("run_law_call")
     if fn is None:
         # No zero test before each division (the parameters' ranges exclude a zero divisor):
         # 4 % of the loop's time.
-        fn = _compiled["run_law"] = jit.compile_fast(run_law_py, error_model="numpy",
-                                                     nogil=True)
+        _compiled["run_law"] = jit.compile_fast(run_law_py, error_model="numpy", nogil=True)
+        fn = _compiled["run_law_call"] = jit.direct(_compiled["run_law"])
     s = driver_setup(sim, n + 1, odom_rate=odom_rate)
-    lc = law_consts(ctrl)
-    push = np.array(sorted(pushes), dtype=np.float64).reshape(-1, 3)
+    lc, ls = _law_start(ctrl)
+    push = np.array(sorted(pushes), dtype=np.float64).reshape(-1, 3) if pushes else _NO_PUSH
     if rows is None:
         rows = np.empty((n + 1, len(COLUMNS)), dtype=np.float64)
     else:
         rows = rows[:n + 1]
-    return fn(lc, law_reset(lc), IDLE, *s, n, push, rows)
+    return fn(lc, ls, IDLE, *s, n, push, rows)
+
+
+_NO_PUSH = np.empty((0, 3), dtype=np.float64)  # every run without a push: nothing in it to change
+
+
+@functools.lru_cache(maxsize=64)
+def _law_start(ctrl: ControllerParams) -> tuple[LawConsts, LawState]:
+    """The law's constants and initial state for ``ctrl`` (immutable: kept for the next run)."""
+    lc = law_consts(ctrl)
+    return lc, law_reset(lc)
 
 
 _scratch = threading.local()

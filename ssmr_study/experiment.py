@@ -33,7 +33,7 @@ from ssmr_control.params import ControllerParams, check_progress_timeout
 from ssmr_sim.params import SimParams
 
 from . import closed_loop
-from .metrics import RunData, compute_metrics
+from .metrics import RunData, compute_table_metrics
 from .plot_process import PlotError, PlotProcess, take
 from .runparams import BaseParams, parse_assignment
 
@@ -48,6 +48,7 @@ class Result:
     metrics: dict[str, Any]
     controller: ControllerParams
     sim: SimParams
+    rate: float | None = None  # Hz, the controller's sample rate (of the rows)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, COLUMNS.index(name)]
@@ -89,6 +90,16 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
     thread's reusable buffer (:func:`~ssmr_study.closed_loop.scratch_rows`): ``data`` is
     valid until the next such run (a sweep's runs, which keep the metrics).
     """
+    return measure(run_loop(ctrl, sim, duration, control_rate, controller, pushes,
+                            compiled, scratch))
+
+
+def run_loop(ctrl: ControllerParams, sim: SimParams, duration: float,
+             control_rate: float | None = None, controller: Any = None,
+             pushes: tuple[closed_loop.Push, ...] = (), compiled: bool | None = True,
+             scratch: bool = False) -> Result:
+    """:func:`simulate` without the metrics (``metrics`` empty; :func:`measure` them): the
+    command line sends the rows to the plot's process before it computes them."""
     rate = float(control_rate) if control_rate is not None else sim.odom_rate
     check_progress_timeout(ctrl.progress_timeout, 1.0 / rate)
     n = int(round(duration * rate))
@@ -100,14 +111,16 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
                                    closed_loop.scratch_rows(n + 1) if scratch else None)
     else:
         data = closed_loop.run_objects(ctrl, sim, n, rate, pushes, controller)
-    res = Result(data, {}, ctrl, sim)
-    res.metrics = compute_metrics(
-        res.run_data(), ctrl.goal, epsilon=ctrl.epsilon, k2=ctrl.k2, gamma=ctrl.gamma,
-        a=sim.a, b=sim.b, control_rate=rate,
-    )
-    failed = np.nonzero(res.column("mode") == FAILED)[0]  # the progress check fired
-    res.metrics["failed"] = bool(failed.size)
-    res.metrics["failed_at"] = float(res.column("t")[failed[0]]) if failed.size else None
+    return Result(data, {}, ctrl, sim, rate)
+
+
+def measure(res: Result) -> Result:
+    """``res`` with its metrics (:func:`ssmr_study.metrics.compute_metrics`, and whether the
+    progress check fired, where): one compiled pass over the rows when numba is active."""
+    ctrl, sim = res.controller, res.sim
+    res.metrics = compute_table_metrics(
+        res.data, COLUMNS, ctrl.goal, epsilon=ctrl.epsilon, k2=ctrl.k2, gamma=ctrl.gamma,
+        a=sim.a, b=sim.b, control_rate=res.rate, failed=FAILED)
     return res
 
 
@@ -139,7 +152,7 @@ def write_outputs(res: Result, out: Path, plot: bool = True, fmt: str = "parquet
     else here. A figure not drawn raises :class:`PlotError` once the others are written."""
     out.mkdir(parents=True, exist_ok=True)
     png = out / "plot.png"
-    if plot:
+    if plot and not (plotter is not None and plotter.submitted):  # else sent already
         from .plotting import prepare_run
 
         spec = prepare_run(res)
@@ -230,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     where.add_argument("--scheduler", metavar="ADDR",
                        help="run on an existing Dask cluster, e.g. tcp://10.0.0.1:8786")
     sw.add_argument("--batch", type=int, metavar="N",
-                    help="runs per task (default: up to 64, at least 16 tasks per worker)")
+                    help="runs per task (default: up to 128, fewer as the sweep nears its end)")
     sw.add_argument("--format", choices=("parquet", "csv"), default="parquet",
                     help="results table format (parquet)")
     sw.add_argument("--per-run", action="store_true",
@@ -275,7 +288,13 @@ def main(argv: list[str] | None = None) -> int:
             if args.foxglove:  # a port in use: said before the run, not after it
                 from ssmr_live.view import check_port
                 check_port(args.foxglove)
-            res = simulate(ctrl, sim, args.duration, args.control_rate, compiled=None)
+            res = run_loop(ctrl, sim, args.duration, args.control_rate, compiled=None)
+            if plotter is not None:  # drawn while the metrics are computed
+                from .plotting import prepare_run
+
+                args.out.mkdir(parents=True, exist_ok=True)
+                plotter.submit(prepare_run(res), args.out / "plot.png")
+            measure(res)
             try:
                 write_outputs(res, args.out, plot=not args.no_plot, fmt=args.trajectory,
                               plotter=plotter)

@@ -7,6 +7,7 @@ The velocity limits are judged on the commands (what the saturation guarantees),
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -82,20 +83,25 @@ def settle_time(t: np.ndarray, err: np.ndarray, bound: float) -> float | None:
 @jitable
 def metric_values(t: Any, X: Any, Y: Any, theta: Any, v_y: Any, omega: Any, cmd_t: Any,
                   cmd_v_x: Any, cmd_omega: Any, gx: float, gy: float, gth: float,
-                  eps1: float, bound: float, a: float, b: float, rest_window: float
+                  eps1: float, bound: float, a: float, b: float, rest_window: float,
+                  mark: Any, marked: float
                   ) -> tuple[float, float, int, int, float, float, float, float, float, int,
-                             float, float, float, float, float]:
+                             float, float, float, float, float, int]:
     """The numbers of :func:`compute_metrics`, in one pass over the samples (at least one).
 
     ``(final heading error, final position error, index from which the heading error stays
     within eps1 (-1: never), the same for the position error and ``bound``, start distance,
     max distance, path length, mean |cmd v_x| and |cmd omega| over the last ``rest_window``
     s, the commands in that window, max |v_x omega|, max |v_x|, max |omega| of the commands,
-    max |v_y|, the fraction of the time with x_ICR outside [-a, b])``. Each sample weighs the
-    time until the next; the last the median of those. Plain arithmetic only (no hypot, sums in
-    order): compiled or not, the same numbers to the bit.
+    max |v_y|, the fraction of the time with x_ICR outside [-a, b], the first index k with
+    mark[k] == marked (-1: none; ``mark`` may be empty))``. Each sample weighs the time until
+    the next; the last the median of those. The odometry, the commands and ``mark`` are read
+    in the same pass (a table's rows are read once), each sum in sample order. Plain
+    arithmetic only (no hypot, sums in order): compiled or not, the same numbers to the bit.
     """
     n = len(t)
+    m = len(cmd_t)
+    n_mark = len(mark)
     dts = np.empty(max(n - 1, 0))  # each sample's weight, the last one's apart
     head_from = 0
     pos_from = 0
@@ -107,38 +113,6 @@ def metric_values(t: Any, X: Any, Y: Any, theta: Any, v_y: Any, omega: Any, cmd_
     total_time = 0.0
     head = 0.0
     dist = 0.0
-    for k in range(n):
-        dx = X[k] - gx
-        dy = Y[k] - gy
-        dist = math.sqrt(dx * dx + dy * dy)
-        head = heading_err(theta[k], gth)
-        if k == 0:
-            dist0 = dist
-            max_dist = dist
-        elif dist > max_dist:
-            max_dist = dist
-        if head > eps1:
-            head_from = k + 1
-        if dist > bound:
-            pos_from = k + 1
-        if k > 0:
-            sx = X[k] - X[k - 1]
-            sy = Y[k] - Y[k - 1]
-            path += math.sqrt(sx * sx + sy * sy)
-        vy = abs(v_y[k])
-        if vy > max_vy:
-            max_vy = vy
-        if k + 1 < n:
-            w = t[k + 1] - t[k]
-            dts[k] = w
-            total_time += w
-            if icr_outside(v_y[k], omega[k], a, b):
-                out_time += w
-    w = np.median(dts) if n >= 2 else 1.0
-    total_time += w
-    if icr_outside(v_y[n - 1], omega[n - 1], a, b):
-        out_time += w
-    m = len(cmd_t)
     rest_vx = 0.0
     rest_w = 0.0
     n_rest = 0
@@ -146,38 +120,92 @@ def metric_values(t: Any, X: Any, Y: Any, theta: Any, v_y: Any, omega: Any, cmd_
     max_vx = 0.0
     max_w = 0.0
     start = cmd_t[m - 1] - rest_window if m > 0 else 0.0
-    for k in range(m):
-        v = abs(cmd_v_x[k])
-        w = abs(cmd_omega[k])
-        vw = abs(cmd_v_x[k] * cmd_omega[k])
-        if v > max_vx:
-            max_vx = v
-        if w > max_w:
-            max_w = w
-        if vw > max_vxw:
-            max_vxw = vw
-        if cmd_t[k] >= start:
-            rest_vx += v
-            rest_w += w
-            n_rest += 1
+    first = -1
+    for k in range(max(n, m, n_mark)):
+        if k < n:
+            dx = X[k] - gx
+            dy = Y[k] - gy
+            dist = math.sqrt(dx * dx + dy * dy)
+            head = heading_err(theta[k], gth)
+            if k == 0:
+                dist0 = dist
+                max_dist = dist
+            elif dist > max_dist:
+                max_dist = dist
+            if head > eps1:
+                head_from = k + 1
+            if dist > bound:
+                pos_from = k + 1
+            if k > 0:
+                sx = X[k] - X[k - 1]
+                sy = Y[k] - Y[k - 1]
+                path += math.sqrt(sx * sx + sy * sy)
+            vy = abs(v_y[k])
+            if vy > max_vy:
+                max_vy = vy
+            if k + 1 < n:
+                w = t[k + 1] - t[k]
+                dts[k] = w
+                total_time += w
+                if icr_outside(v_y[k], omega[k], a, b):
+                    out_time += w
+        if k < m:
+            cv = abs(cmd_v_x[k])
+            cw = abs(cmd_omega[k])
+            cvw = abs(cmd_v_x[k] * cmd_omega[k])
+            if cv > max_vx:
+                max_vx = cv
+            if cw > max_w:
+                max_w = cw
+            if cvw > max_vxw:
+                max_vxw = cvw
+            if cmd_t[k] >= start:
+                rest_vx += cv
+                rest_w += cw
+                n_rest += 1
+        if first < 0 and k < n_mark and mark[k] == marked:
+            first = k
+    w = np.median(dts) if n >= 2 else 1.0
+    total_time += w
+    if icr_outside(v_y[n - 1], omega[n - 1], a, b):
+        out_time += w
     return (head, dist, head_from if head_from < n else -1, pos_from if pos_from < n else -1,
             dist0, max_dist, path, rest_vx, rest_w, n_rest, max_vxw, max_vx, max_w, max_vy,
-            out_time / total_time if total_time > 0.0 else math.nan)
+            out_time / total_time if total_time > 0.0 else math.nan, first)
+
+
+@jitable
+def table_values(rows: Any, cols: tuple[int, int, int, int, int, int, int, int, int, int],
+                 gx: float, gy: float, gth: float, eps1: float, bound: float, a: float,
+                 b: float, rest_window: float, failed: float) -> Any:
+    """:func:`metric_values` of a table of rows (the odometry and the commands on one time
+    base, as the offline closed loop records them), ``mark`` its mode column and ``marked``
+    ``failed``. ``cols``: the columns ``t, X, Y, theta, v_y, omega, cmd_v_x, cmd_omega,
+    tau_s, mode``. One call from Python, no column copied (:func:`compute_table_metrics`)."""
+    t = rows[:, cols[0]]
+    return metric_values(t, rows[:, cols[1]], rows[:, cols[2]], rows[:, cols[3]],
+                         rows[:, cols[4]], rows[:, cols[5]], t, rows[:, cols[6]],
+                         rows[:, cols[7]], gx, gy, gth, eps1, bound, a, b, rest_window,
+                         rows[:, cols[9]], failed)
 
 
 _compiled: dict[str, Any] = {}
 
 
-def _metric_values() -> Any:
-    """:func:`metric_values` compiled when numba is already active in this process (after a
-    compiled closed loop), else the plain function (a bag report need not load numba)."""
+def _compiled_fn(name: str, fn: Any) -> Any:
+    """``fn`` compiled when numba is already active in this process (after a compiled closed
+    loop), else ``fn`` itself (a bag report need not load numba)."""
     if not jit.active():
-        return metric_values
-    fn = _compiled.get("metric_values")
-    if fn is None:
-        fn = _compiled["metric_values"] = jit.compile_fast(metric_values, error_model="numpy",
-                                                          nogil=True)
-    return fn
+        return fn
+    out = _compiled.get(name)
+    if out is None:
+        out = _compiled[name] = jit.compile_fast(fn, error_model="numpy", nogil=True)
+    return out
+
+
+def _metric_values() -> Any:
+    """:func:`metric_values`, compiled if numba is active (:func:`_compiled_fn`)."""
+    return _compiled_fn("metric_values", metric_values)
 
 
 def _col(x: Any) -> np.ndarray:
@@ -197,13 +225,61 @@ def compute_metrics(
     fn = _metric_values()
     if fn is metric_values:  # interpreted: Python floats are five times faster than numpy's
         cols = [c.tolist() for c in cols]
+    values = fn(*cols, float(gx), float(gy), float(gth), float(epsilon[0]), float(bound),
+                float(a), float(b), REST_WINDOW, cols[0][:0], 0.0)  # no mark
+    return _as_dict(values, t, len(run.cmd_t), bound, run.tau_s, gamma, control_rate)
+
+
+#: The columns :func:`compute_table_metrics` reads, in the order of :func:`table_values`.
+TABLE_COLUMNS = ("t", "X", "Y", "theta", "v_y", "omega", "cmd_v_x", "cmd_omega", "tau_s",
+                 "mode")
+
+
+def compute_table_metrics(
+    rows: np.ndarray, columns: tuple[str, ...], goal: tuple[float, float, float], *, epsilon,
+    k2: float, gamma: float, a: float, b: float, control_rate: float | None, failed: int,
+) -> dict[str, Any]:
+    """:func:`compute_metrics` of a table of rows (``columns`` names them; the commands on the
+    odometry's time base, ``tau_s`` the last scaled time), plus ``failed`` (a row's mode is
+    ``failed``) and ``failed_at`` (the first such row's time, else None): the same numbers
+    to the bit, in one compiled call when numba is active (:func:`table_values`)."""
+    cols = _table_columns(tuple(columns))
+    fn = _compiled_fn("table_values", table_values)
+    if fn is table_values:  # interpreted: on Python floats (compute_metrics)
+        c = {name: rows[:, i] for name, i in zip(TABLE_COLUMNS, cols)}
+        run = RunData(c["t"], c["X"], c["Y"], c["theta"], rows[:, columns.index("v_x")],
+                      c["v_y"], c["omega"], c["t"], c["cmd_v_x"], c["cmd_omega"],
+                      float(c["tau_s"][-1]))
+        m = compute_metrics(run, goal, epsilon=epsilon, k2=k2, gamma=gamma, a=a, b=b,
+                            control_rate=control_rate)
+        hit = np.nonzero(c["mode"] == failed)[0]
+        first = int(hit[0]) if hit.size else -1
+    else:
+        gx, gy, gth = goal
+        bound = position_bound(epsilon, k2)
+        values = fn(rows, cols, float(gx), float(gy), float(gth), float(epsilon[0]),
+                    float(bound), float(a), float(b), REST_WINDOW, float(failed))
+        first = values[-1]
+        m = _as_dict(values, rows[:, cols[0]], len(rows), bound, float(rows[-1, cols[8]]),
+                     gamma, control_rate)
+    m["failed"] = first >= 0
+    m["failed_at"] = float(rows[first, cols[0]]) if first >= 0 else None
+    return m
+
+
+@functools.lru_cache(maxsize=8)
+def _table_columns(columns: tuple[str, ...]) -> tuple[int, ...]:
+    return tuple(columns.index(c) for c in TABLE_COLUMNS)
+
+
+def _as_dict(values: tuple, t: np.ndarray, m: int, bound: float, tau_s: float | None,
+             gamma: float, control_rate: float | None) -> dict[str, Any]:
+    """The numbers of :func:`metric_values` as the metrics' JSON types (None where
+    undefined); ``m``: the number of commands."""
     (head, dist, head_from, pos_from, dist0, max_dist, path, rest_vx, rest_w, n_rest, max_vxw,
-     max_vx, max_w, max_vy, icr_frac) = fn(
-        *cols, float(gx), float(gy), float(gth), float(epsilon[0]), float(bound), float(a),
-        float(b), REST_WINDOW)
+     max_vx, max_w, max_vy, icr_frac, _) = values
     head_settle = None if head_from < 0 else float(t[head_from])
     pos_settle = None if pos_from < 0 else float(t[pos_from])
-    m = len(run.cmd_t)
     return {
         "final_heading_error": float(head),
         "final_position_error": float(dist),
@@ -224,7 +300,7 @@ def compute_metrics(
         "max_abs_omega": float(max_w) if m else None,
         "max_abs_vy": float(max_vy),
         "icr_outside_fraction": float(icr_frac),
-        "final_scaled_time": None if run.tau_s is None else float(run.tau_s),
+        "final_scaled_time": None if tau_s is None else float(tau_s),
         "gamma": float(gamma),
         "control_rate": None if control_rate is None else float(control_rate),
         "duration": float(t[-1] - t[0]),

@@ -25,6 +25,7 @@ import signal
 import struct
 import sys
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -52,24 +53,41 @@ def _read_exactly(fd: int, n: int) -> bytes | None:
 
 def _child(r: int, w: int) -> int:
     """The forked process: import matplotlib, make the blank figure, then draw the one
-    message read from ``r`` (none: cancelled) and write the outcome on ``w``."""
+    message read from ``r`` (none: cancelled) and write the outcome on ``w``.
+
+    With a second core it forks a helper (:class:`_Helper`) once the blank figure is made:
+    each then draws half of the figure (:data:`ssmr_study.plotting.HALVES`), and this one
+    lays the helper's half over its own and writes the file."""
     import gc
 
     gc.disable()  # a short-lived process; its garbage goes with it
+    helper = None
     try:
         from ssmr_study import plotting
 
         plotting.skip_artist_docstrings()  # a third of matplotlib's import time
         fig = plotting.blank()
-        for _ in plotting.warm_up(fig):  # while the run goes on, no longer
+        helper = _Helper.start(fig, (r, w))
+        mine = None if helper is None else plotting.HALVES["top"]
+        for _ in plotting.warm_up(fig, mine):  # while the run goes on, no longer
             if select.select([r], [], [], 0)[0]:
                 break
         head = _read_exactly(r, _HEADER.size)
         msg = None if head is None else _read_exactly(r, _HEADER.unpack(head)[0])
         if msg is None:  # cancelled, or the parent ended before it sent all
             return 0
+        if helper is not None:
+            helper.send(head + msg)
         spec, path = pickle.loads(msg)
-        plotting.draw(spec, Path(path), fig)
+        if helper is None:
+            plotting.draw(spec, Path(path), fig)
+        else:
+            top = plotting.render_half(spec, fig, "top")
+            bottom = helper.pixels()
+            if bottom is None:  # it failed: the whole figure here (its error, if any)
+                plotting.draw(spec, Path(path), plotting.blank())
+            else:
+                plotting.save_pixels(plotting.overlay(top, bottom, fig), Path(path), fig)
         outcome = b"ok"
     except BaseException as exc:  # every failure goes to the parent, in one line
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
@@ -78,7 +96,137 @@ def _child(r: int, w: int) -> int:
         os.write(w, outcome)
     except OSError:  # the parent is gone
         pass
+    if helper is not None:
+        helper.close()
     return 0 if outcome == b"ok" else 1
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+class _Helper:
+    """The second drawing process, forked by the first (:func:`_child`) from its blank
+    figure, matplotlib imported: it draws the bottom half of the figure when the message
+    comes (forwarded by the first) into memory both share, and says ``ok``.
+
+    The figure's drawing is half the command's time after the run (0.2 s of CPU, 0.1 s
+    each half); the two halves share no pixel, so laid over each other they are the
+    figure drawn whole, to the byte of plot.png (test/test_experiment_outputs.py)."""
+
+    def __init__(self, fig, inherited: tuple[int, ...]) -> None:
+        import mmap
+
+        import numpy as np
+
+        w, h = fig.canvas.get_width_height(physical=True)
+        self.shape = (int(h), int(w), 4)
+        self.mem = mmap.mmap(-1, int(np.prod(self.shape)))  # MAP_SHARED | MAP_ANONYMOUS
+        # The command's pipes are not the helper's own.
+        pid, w_data, r_res = _fork(inherited, lambda r, w: self._draw(fig, r, w))
+        self.pid: int | None = pid
+        self._w: int | None = w_data
+        self._r: int | None = r_res
+
+    @classmethod
+    def start(cls, fig, inherited: tuple[int, ...]) -> _Helper | None:
+        """The helper, if this machine has a second core for it and the fork is safe."""
+        if not hasattr(os, "fork") or _cores() < 2 or _threads() != 1:
+            return None
+        try:
+            return cls(fig, inherited)
+        except OSError:
+            return None
+
+    def _draw(self, fig, r: int, w: int) -> int:
+        import numpy as np
+
+        from ssmr_study import plotting
+
+        for _ in plotting.warm_up(fig, plotting.HALVES["bottom"]):
+            if select.select([r], [], [], 0)[0]:
+                break
+        head = _read_exactly(r, _HEADER.size)
+        msg = None if head is None else _read_exactly(r, _HEADER.unpack(head)[0])
+        if msg is None:  # cancelled: the first process ended
+            return 0
+        spec, _ = pickle.loads(msg)
+        try:
+            pixels = plotting.render_half(spec, fig, "bottom")
+            np.frombuffer(self.mem, dtype=np.uint8).reshape(self.shape)[...] = pixels
+            outcome = b"ok"
+        except Exception:  # the first process draws it all again, and says the error
+            outcome = b"error"
+        with contextlib.suppress(OSError):
+            os.write(w, outcome)
+        return 0
+
+    def send(self, msg: bytes) -> None:
+        """Forward the command's message (header and pickle) to the helper."""
+        try:
+            with os.fdopen(self._w, "wb", closefd=True) as f:
+                self._w = None
+                f.write(msg)
+        except BrokenPipeError:  # it ended: pixels() says so
+            pass
+
+    def pixels(self):
+        """The helper's half (rows by columns by RGBA), or None if it has none."""
+        import numpy as np
+
+        if self._r is None:
+            return None
+        outcome = os.read(self._r, 16)
+        if outcome != b"ok":
+            return None
+        return np.frombuffer(self.mem, dtype=np.uint8).reshape(self.shape)
+
+    def close(self) -> None:
+        """End it (a closed pipe: it stops at its next look) and reap it."""
+        for name in ("_w", "_r"):
+            fd = getattr(self, name)
+            if fd is not None:
+                os.close(fd)
+                setattr(self, name, None)
+        if self.pid is not None:
+            with contextlib.suppress(ChildProcessError):
+                os.waitpid(self.pid, 0)
+            self.pid = None
+
+
+def _fork(close: tuple[int, ...],
+          body: Callable[[int, int], int]) -> tuple[int, int, int]:
+    """A child over two pipes: ``(pid, w_data, r_res)``. The child closes ``close`` and the
+    parent's ends, runs ``body(r_data, w_res)`` and exits with its code (what it printed,
+    warnings, flushed first); it never returns into the caller's code."""
+    r_data, w_data = os.pipe()
+    r_res, w_res = os.pipe()
+    try:  # room for the whole message (about 0.5 MB): a send never waits for the child
+        import fcntl
+
+        fcntl.fcntl(w_data, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
+    except (ImportError, AttributeError, OSError):  # not Linux, or a lower limit:
+        pass  # a send may wait for the child to read
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            for fd in (*close, w_data, r_res):
+                os.close(fd)
+            code = body(r_data, w_res)
+        finally:
+            for f in (sys.stdout, sys.stderr):
+                with contextlib.suppress(Exception):
+                    f.flush()
+            os._exit(code)
+    os.close(r_data)
+    os.close(w_res)
+    return pid, w_data, r_res
 
 
 class PlotProcess:
@@ -86,30 +234,7 @@ class PlotProcess:
     :meth:`close` ends it either way (cancelled if nothing was submitted)."""
 
     def __init__(self) -> None:
-        r_data, w_data = os.pipe()
-        r_res, w_res = os.pipe()
-        try:  # room for the whole message (about 0.5 MB): submit() never waits for the child
-            import fcntl
-
-            fcntl.fcntl(w_data, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
-        except (ImportError, AttributeError, OSError):  # not Linux, or a lower limit:
-            pass  # submit() may wait for the child to read
-        sys.stdout.flush()
-        sys.stderr.flush()
-        pid = os.fork()
-        if pid == 0:  # the child never returns into the caller's code
-            code = 1
-            try:
-                os.close(w_data)
-                os.close(r_res)
-                code = _child(r_data, w_res)
-            finally:
-                for f in (sys.stdout, sys.stderr):  # what the child printed (warnings)
-                    with contextlib.suppress(Exception):
-                        f.flush()
-                os._exit(code)
-        os.close(r_data)
-        os.close(w_res)
+        pid, w_data, r_res = _fork((), _child)
         self.pid: int | None = pid
         self._w: int | None = w_data
         self._r = r_res
@@ -128,6 +253,11 @@ class PlotProcess:
                 f.write(msg)
         except BrokenPipeError:  # it ended before reading: result() says how
             pass
+
+    @property
+    def submitted(self) -> bool:
+        """Whether a figure was submitted."""
+        return self._path is not None
 
     def result(self) -> Path:
         """Wait for the figure: its path, or :class:`PlotError`."""

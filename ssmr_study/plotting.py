@@ -171,16 +171,19 @@ def blank() -> Figure:
 TICKS = 10
 
 
-def warm_up(fig: Figure) -> Iterator[None]:
+def warm_up(fig: Figure, axes: tuple[int, ...] | None = None) -> Iterator[None]:
     """The part of :func:`draw` that needs no data, done on ``fig`` (a :func:`blank` one) in
     steps, so that the drawing process can stop as soon as the run's data arrive: the
-    renderer and the font, then each axis' tick artists (which :func:`draw` reuses)."""
+    renderer and the font, then each axis' tick artists (which :func:`draw` reuses), of
+    the axes numbered ``axes`` (default: all)."""
     from matplotlib.font_manager import FontProperties
 
     fig.canvas.get_renderer().get_text_width_height_descent(
         "0.5", FontProperties(size=10), ismath=False)  # loads the font file
     yield
-    for ax in fig.axes:
+    for i, ax in enumerate(fig.axes):
+        if axes is not None and i not in axes:
+            continue
         for axis in (ax.xaxis, ax.yaxis):
             axis.get_major_ticks(TICKS)
             yield
@@ -206,33 +209,48 @@ def _title(ax, text: str) -> None:
 
 
 def _draw(spec: dict[str, Any], path: Path, fig: Figure) -> Path:
+    for panel in PANELS:
+        panel(fig, spec)
+    _layout(fig, spec)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
+                                  if path.suffix.lower() == ".png" else {}))
+    return path
+
+
+def _panel_path(fig: Figure, spec: dict[str, Any]) -> None:
     from matplotlib.collections import LineCollection
 
-    ax_path, ax_err, ax_icr, ax_vel = fig.axes
+    ax_path = fig.axes[0]
     gx, gy = spec["goal"]
     runs = spec["runs"]
-    colors = _CYCLE
     for i, r in enumerate(runs):
-        col = colors[i % len(colors)]
-        label = r["label"]
-        pre = f"{label}: " if len(runs) > 1 else ""
-        ax_path.plot(*r["path"], color=col, lw=1.2, label=label or None)
+        col = _CYCLE[i % len(_CYCLE)]
+        ax_path.plot(*r["path"], color=col, lw=1.2, label=r["label"] or None)
         # Stroboscopic view, one artist for all outlines (each one line, as separate lines).
         ax_path.add_collection(LineCollection(r["outlines"], colors=col, linewidths=0.6,
                                               alpha=0.8, zorder=2), autolim=True)
-        ls = "-" if len(runs) == 1 else ["-", "--", ":", "-."][i % 4]
-        for (t, y), c, name in zip(r["errors"], colors, ("X~ (m)", "Y~ (m)", "theta~ (rad)")):
-            ax_err.plot(t, y, ls, color=c, lw=1, label=f"{pre}{name}")
-        ax_icr.plot(*r["x_icr"], color=col, lw=0.8, label=label or None)
-        for (t, y), c, name in zip(r["velocities"], colors,
-                                   ("v_x (m/s)", "omega (rad/s)", "v_y (m/s)",
-                                    "|v_x omega| (m/s^2)")):
-            ax_vel.plot(t, y, ls, color=c, lw=0.8, label=f"{pre}{name}")
     ax_path.plot([gx], [gy], "k+", ms=12, label="goal")
     ax_path.set_aspect("equal", adjustable="datalim")
     ax_path.set(xlabel="X (m)", ylabel="Y (m)")
     _title(ax_path, "(a) path, robot every 1/25 of the run")
     ax_path.legend(fontsize=7, loc="upper right")
+
+
+def _style(runs: list, i: int) -> tuple[str, str]:
+    """The line style and the label prefix of run ``i`` in the panels of time series."""
+    if len(runs) == 1:
+        return "-", ""
+    return ["-", "--", ":", "-."][i % 4], f"{runs[i]['label']}: "
+
+
+def _panel_errors(fig: Figure, spec: dict[str, Any]) -> None:
+    ax_err = fig.axes[1]
+    runs = spec["runs"]
+    for i, r in enumerate(runs):
+        ls, pre = _style(runs, i)
+        for (t, y), c, name in zip(r["errors"], _CYCLE, ("X~ (m)", "Y~ (m)", "theta~ (rad)")):
+            ax_err.plot(t, y, ls, color=c, lw=1, label=f"{pre}{name}")
     for bound, name in ((spec["eps1"], "eps1"), (spec["position_bound"], "position bound (46)")):
         ax_err.axhline(bound, color="gray", ls="--", lw=0.7)
         ax_err.axhline(-bound, color="gray", ls="--", lw=0.7)
@@ -241,6 +259,12 @@ def _draw(spec: dict[str, Any], path: Path, fig: Figure) -> Path:
     ax_err.set(xlabel="t (s)")
     _title(ax_err, "(b) errors, with the bounds eps1 and (46)")
     ax_err.legend(fontsize=7, ncol=2 if len(runs) > 1 else 1, loc="upper right")
+
+
+def _panel_icr(fig: Figure, spec: dict[str, Any]) -> None:
+    ax_icr = fig.axes[2]
+    for i, r in enumerate(spec["runs"]):
+        ax_icr.plot(*r["x_icr"], color=_CYCLE[i % len(_CYCLE)], lw=0.8, label=r["label"] or None)
     a, b = spec["a"], spec["b"]
     ax_icr.axhspan(-a, b, color="tab:green", alpha=0.15, label="[-a, b]")
     ax_icr.set_ylim(-6 * a, 6 * b)
@@ -250,6 +274,17 @@ def _draw(spec: dict[str, Any], path: Path, fig: Figure) -> Path:
     ax_icr.set(xlabel="t (s)", ylabel="x_ICR (m)")
     _title(ax_icr, f"(c) x_ICR = -v_y/omega (|omega| > {spec['icr_omega_min']} rad/s)")
     ax_icr.legend(fontsize=7, loc="upper right")
+
+
+def _panel_velocities(fig: Figure, spec: dict[str, Any]) -> None:
+    ax_vel = fig.axes[3]
+    runs = spec["runs"]
+    for i, r in enumerate(runs):
+        ls, pre = _style(runs, i)
+        for (t, y), c, name in zip(r["velocities"], _CYCLE,
+                                   ("v_x (m/s)", "omega (rad/s)", "v_y (m/s)",
+                                    "|v_x omega| (m/s^2)")):
+            ax_vel.plot(t, y, ls, color=c, lw=0.8, label=f"{pre}{name}")
     gamma = spec["gamma"]
     ax_vel.axhline(gamma, color="tab:red", ls="--", lw=0.8, label="Gamma")
     ax_vel.set(xlabel="t (s)")
@@ -257,14 +292,71 @@ def _draw(spec: dict[str, Any], path: Path, fig: Figure) -> Path:
     lim = max(2.0 * gamma, 1.0)
     ax_vel.set_ylim(-lim, 1.3 * lim)
     ax_vel.legend(fontsize=7, ncol=2, loc="upper right")
+
+
+#: The panels (a)-(d), in the order of ``fig.axes``: each adds its artists to its axes.
+PANELS = (_panel_path, _panel_errors, _panel_icr, _panel_velocities)
+
+
+def _layout(fig: Figure, spec: dict[str, Any]) -> None:
     title = spec["title"]
     if title:
         fig.suptitle(title)
     fig.subplots_adjust(left=0.06, right=0.985, bottom=0.06, top=0.93 if title else 0.965,
                         wspace=0.16, hspace=0.24)
+
+
+# -- the figure in two halves, drawn by two processes (ssmr_study.plot_process) -------------
+#: The figure's halves: the axes each draws (the top one also the figure's title). They
+#: share no pixel (the layout leaves a band of about 20 blank pixel rows between the rows of
+#: panels), so the two drawings, laid over each other, are the figure drawn whole.
+HALVES = {"top": (0, 1), "bottom": (2, 3)}
+
+
+def render_half(spec: dict[str, Any], fig: Figure, half: str) -> np.ndarray:
+    """Draw the panels of ``half`` (:data:`HALVES`) of ``spec`` on ``fig`` (a :func:`blank`
+    one), the others left blank: the canvas' pixels, rows by columns by RGBA (a view)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        mine = HALVES[half]
+        for i, (panel, ax) in enumerate(zip(PANELS, fig.axes)):
+            if i in mine:
+                panel(fig, spec)
+            else:
+                ax.set_visible(False)
+        _layout(fig, spec)
+        if half != "top" and fig._suptitle is not None:
+            fig._suptitle.set_visible(False)
+        fig.canvas.draw()
+        return np.asarray(fig.canvas.buffer_rgba())
+    finally:
+        if was:
+            gc.enable()
+
+
+def overlay(under: np.ndarray, over: np.ndarray, fig: Figure) -> np.ndarray:
+    """``over``'s pixels that are not the figure's background, laid on ``under`` (in place):
+    two halves of :func:`render_half` made into the whole figure."""
+    from matplotlib.colors import to_rgba_array
+
+    bg = (to_rgba_array(fig.get_facecolor()) * 255).round().astype(np.uint8).view(np.uint32)
+    u32 = under.view(np.uint32)
+    o32 = over.view(np.uint32)
+    np.copyto(u32, o32, where=o32 != bg[0, 0])
+    return under
+
+
+def save_pixels(pixels: np.ndarray, path: Path, fig: Figure) -> Path:
+    """``pixels`` (rows by columns by RGBA) into ``path`` as ``fig.savefig`` writes the
+    figure drawn there (the same PNG, to the byte)."""
+    import matplotlib.image as mimage
+
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
-                                  if path.suffix.lower() == ".png" else {}))
+    fmt = path.suffix.lower()[1:] or "png"
+    mimage.imsave(path, pixels, format=fmt, origin="upper", dpi=fig.dpi,
+                  pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL} if fmt == "png" else None)
     return path
 
 
@@ -277,7 +369,8 @@ def plot_runs(runs: list[tuple[str, RunData]], setup: PlotSetup, path: Path,
 
 def run_title(res) -> str:
     c, s = res.controller, res.sim
-    return (f"Gamma = {c.gamma:g}, control {res.metrics['control_rate']:g} Hz,"
+    rate = res.rate if getattr(res, "rate", None) is not None else res.metrics["control_rate"]
+    return (f"Gamma = {c.gamma:g}, control {rate:g} Hz,"
             f" {c.discretization} law, {s.friction} friction")
 
 

@@ -130,6 +130,10 @@ class TableWriter:
         self.metadata = dict(metadata or {})
         self.interval = interval
         self.rows: dict[str, Mapping[str, Any]] = {key(r): r for r in rows}
+        # Each row's place in ``order``, computed once (a sweep's order is a JSON key: sorting
+        # a table of 10 000 rows by it took 60 ms a write).
+        self._rank: dict[str, Any] = ({k: order(r) for k, r in self.rows.items()}
+                                      if order is not None else {})
         self._dirty = False
         self._last = time.monotonic()
         self._write_s = 0.0
@@ -148,19 +152,26 @@ class TableWriter:
 
     def add(self, rows: Iterable[Mapping[str, Any]]) -> None:
         for r in rows:
-            self.rows[self.key(r)] = r
+            k = self.key(r)
+            self.rows[k] = r
+            if self.order is not None:
+                self._rank[k] = self.order(r)
             self._dirty = True
         # A rewrite costs O(table): never more than ~5 % of the time, whatever the size.
         if self._dirty and time.monotonic() - self._last >= max(self.interval,
                                                                  20 * self._write_s):
             self.flush()
 
+    def sorted_rows(self) -> list[Mapping[str, Any]]:
+        """The rows, in ``order`` if given."""
+        if self.order is None:
+            return list(self.rows.values())
+        return [self.rows[k] for k in sorted(self.rows, key=self._rank.__getitem__)]
+
     def flush(self, force: bool = False) -> None:
         if not (self._dirty or force):
             return
-        rows = list(self.rows.values())
-        if self.order is not None:
-            rows.sort(key=self.order)
+        rows = self.sorted_rows()
         t0 = time.monotonic()
         write_table(self.path, rows, self.metadata, self.tail)
         self._last = time.monotonic()

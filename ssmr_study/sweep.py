@@ -20,6 +20,7 @@ import itertools
 import json
 import logging
 import os
+import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -38,13 +39,21 @@ from .runparams import SPECS, BaseParams, Key, parse_key, plain
 #: per-run outputs in ``out`` if not None), e.g. :func:`ssmr_study.experiment.run_point`.
 RunOne = Callable[..., Mapping[str, Any]]
 
-#: A batch never holds more runs than this, and the auto size leaves this many tasks per
-#: worker at least. The Dask overhead is 2-10 ms per task (bench/bench_sweep.py, busy machine): 64
-#: runs of 3 ms each (a 10 s paper run) keep it near 5 %. Many tasks per worker
-#: keep the end of a sweep balanced: with 4 per worker, one worker slowed by another program
-#: left the other idle at the end, and one run per task was faster (bench/README.md).
-MAX_BATCH = 64
+#: A batch never holds more runs than this. The Dask overhead is several ms of CPU per task
+#: on this 2-core machine (scheduler, worker and client together; bench/bench_sweep.py): 128
+#: runs of 3-5 ms each (10 s paper runs) keep it near 1 %.
+MAX_BATCH = 128
+#: The auto batch sizes fall as the sweep nears its end (a "guided" schedule): each task takes
+#: the runs left over ``TAIL_SPLIT`` times the workers, at most :data:`MAX_BATCH`. Large
+#: tasks while much is left (few tasks, little overhead), small ones at the end, so a worker
+#: slowed by another program does not leave the others idle behind its last task
+#: (bench/README.md).
+TAIL_SPLIT = 4
+#: The fixed auto size (:func:`auto_batch`, the tuner's) leaves this many tasks per worker at
+#: least; the guided sizes fall no lower than it, nor than :data:`MIN_BATCH` (a task of one
+#: 10 s paper run is two thirds overhead).
 TASKS_PER_WORKER = 16
+MIN_BATCH = 8
 #: Columns that close every row, after the swept parameters and the metrics.
 TAIL = ("converged", "error")
 
@@ -246,7 +255,22 @@ def run_batch(run_one: RunOne, base: BaseParams, fixed: Mapping[str, Any],
 
 
 def auto_batch(n_runs: int, n_workers: int) -> int:
+    """One batch size for ``n_runs``: at least :data:`TASKS_PER_WORKER` tasks per worker."""
     return max(1, min(MAX_BATCH, n_runs // (TASKS_PER_WORKER * max(1, n_workers))))
+
+
+def batch_sizes(n_runs: int, n_workers: int, batch: int | None = None) -> list[int]:
+    """The sizes of the tasks of ``n_runs`` runs, in the order they are submitted (and run):
+    ``batch`` each if given, else the guided schedule of :data:`TAIL_SPLIT`."""
+    if batch:
+        return [min(batch, n_runs - i) for i in range(0, n_runs, batch)]
+    sizes, left, split = [], n_runs, TAIL_SPLIT * max(1, n_workers)
+    least = min(MIN_BATCH, auto_batch(n_runs, n_workers))
+    while left > 0:
+        b = min(MAX_BATCH, left, max(least, -(-left // split)))
+        sizes.append(b)
+        left -= b
+    return sizes
 
 
 def default_workers() -> int:
@@ -254,6 +278,18 @@ def default_workers() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
+
+
+def _call_packed(blob: bytes) -> bytes:
+    """The task as Dask runs it: ``fn(*args)`` from one pickle, its result as one pickle.
+
+    Dask walks a task's arguments (looking for futures in nested lists and dicts) and sizes
+    its result (the same walk over a list of row dicts); bytes are neither walked nor
+    sized, and travel as one frame."""
+    import cloudpickle
+
+    fn, args = cloudpickle.loads(blob)
+    return cloudpickle.dumps(fn(*args), protocol=5)
 
 
 class Cluster:
@@ -287,13 +323,12 @@ class Cluster:
         else:
             import dask
 
+            from .dask_setup import SWEEP_CONFIG
+
             # Logs at CRITICAL only: its shutdown talk (heartbeats to a scheduler that closed
             # first, ...) is noise to a sweep; run_sweep reports the tasks that failed.
-            # No sampling profiler in the workers and no work stealing: batches of runs on
-            # one thread each need neither, and both take CPU from the runs on a busy
-            # machine (bench/bench_sweep.py).
-            with dask.config.set({"distributed.worker.profile.enabled": False,
-                                  "distributed.scheduler.work-stealing": False}):
+            # Dask polls less (SWEEP_CONFIG says what and why).
+            with dask.config.set(SWEEP_CONFIG):
                 self.cluster = LocalCluster(
                     n_workers=self.workers or default_workers(), threads_per_worker=1,
                     processes=True, dashboard_address=":0", silence_logs=logging.CRITICAL,
@@ -325,9 +360,15 @@ class Cluster:
         """Submit ``fn(*args)`` for each args; yield ``(index, result, None)`` or
         ``(index, None, exception)`` as each task finishes. Leaving early (an exception, a
         Ctrl-C, ``close()`` of the generator) cancels the tasks not yet done."""
+        import pickle
+
+        import cloudpickle
         from distributed import as_completed
 
-        futures = [self.client.submit(fn, *args, pure=False) for args in arglist]
+        name = getattr(fn, "__name__", "task")
+        futures = [self.client.submit(_call_packed, cloudpickle.dumps((fn, args), protocol=5),
+                                      key=f"{name}-{uuid.uuid4().hex}")
+                   for args in arglist]
         index = {f.key: i for i, f in enumerate(futures)}
         pending = set(index)
         try:
@@ -335,7 +376,7 @@ class Cluster:
                 i = index[fut.key]
                 pending.discard(fut.key)
                 try:
-                    result = fut.result()
+                    result = pickle.loads(fut.result())
                 except Exception as exc:  # handed to the caller
                     yield i, None, exc
                 else:
@@ -474,8 +515,10 @@ def run_sweep(plan: Plan, out: Path, run_one: RunOne, *,
         if cluster is None:
             cluster = stack.enter_context(
                 InProcess() if workers == 0 and not scheduler else Cluster(workers, scheduler))
-        n = batch or auto_batch(len(todo), cluster.n_workers or workers or 1)
-        batches = [todo[i:i + n] for i in range(0, len(todo), n)]
+        batches, at = [], 0
+        for n in batch_sizes(len(todo), cluster.n_workers or workers or 1, batch):
+            batches.append(todo[at:at + n])
+            at += n
         args = []
         for b in batches:
             outs = [str(out / run_dir_name(p)) for p in b] if per_run else None
@@ -496,6 +539,5 @@ def run_sweep(plan: Plan, out: Path, run_one: RunOne, *,
             res.interrupted = True
         finally:
             table.flush()
-    res.rows = sorted(table.rows.values(), key=table.order) if table.order else list(
-        table.rows.values())
+    res.rows = table.sorted_rows()
     return res

@@ -6,6 +6,8 @@
   limiter, which ramps at the plant rate, never cuts it), the hold ramps down too, and runs
   from starts that the unlimited-aware law failed on end within 1 cm and 0.01 rad;
 * the compiled loop and the object loop agree bit for bit with the limits on;
+* where the limits hold the law's turns below ``omega_max``, the aligning turn is a
+  rest-to-rest turn at them (``turn_command``), near a bang-bang turn's time;
 * off by default (the paper's configs: test_paper_cases.py, test_closed_loop.py).
 """
 
@@ -15,8 +17,9 @@ import numpy as np
 import pytest
 
 from ssmr_common.params import ParameterError
-from ssmr_control.law import accel_limit, law_compute, law_reset
-from ssmr_control.law_types import IDLE, law_consts
+from ssmr_control import law
+from ssmr_control.law import accel_limit, law_compute, law_reset, turn_capped, turn_command
+from ssmr_control.law_types import ALIGNING, IDLE, law_consts
 from ssmr_control.params import ControllerParams
 from ssmr_study import closed_loop
 from ssmr_study.experiment import load_params, simulate
@@ -88,3 +91,55 @@ def test_first_sample_with_unknown_period_holds_the_last_command():
     c = law_consts(ControllerParams(accel_max=(1.0, 6.0)))
     _, cmd = law_compute(c, law_reset(c), IDLE, 0.0, 1.0, 0.0, -1.0)
     assert (cmd.v_x, cmd.omega) == (0.0, 0.0)
+
+
+def _consts(**over):
+    base = {"accel_max": [2.5, 3.2], "omega_max": 3.0}
+    return law_consts(ControllerParams(**{**base, **over}))
+
+
+def test_the_aligning_turn_is_profiled_only_where_the_reversal_cap_binds():
+    # minitracker.yaml's own accel_max (8, 45) caps no turn below omega_max: the law turns.
+    ctrl, _ = load_params([MINI])
+    assert not turn_capped(law_consts(ctrl))
+    assert turn_capped(_consts())
+    assert not turn_capped(_consts(accel_max=[2.5, 0.0]))
+
+
+@pytest.mark.parametrize("err", [0.2, 1.5, -3.0])
+def test_turn_command_is_a_rest_to_rest_turn_within_the_limits(err):
+    c, T = _consts(), 0.02
+    prev, left, omegas = IDLE, err, []
+    for _ in range(2000):
+        v, w = turn_command(c, prev, left, T)
+        assert abs(w - prev.omega) <= c.acc_w * T * (1 + 1e-12) and abs(w) <= c.omega_max
+        assert v == 0.0 and w * err >= 0.0  # never turns back
+        left -= w * T  # a rotation that follows its command
+        omegas.append(w)
+        prev = prev._replace(v_x=v, omega=w)
+        if abs(left) < 1e-3 and abs(w) < c.acc_w * T:
+            break
+    assert abs(left) < 1e-3 and abs(omegas[-1]) < c.acc_w * T  # there, and at rest
+    # Within the time of a bang-bang turn at the turn's share of the limit (it speeds up at
+    # the whole limit), not the |err| / (a_omega _REVERSAL) of the law held to the reversal
+    # cap.
+    a = law._TURN_SHARE * c.acc_w
+    bang = 2.0 * math.sqrt(abs(err) / a) + c.omega_max / c.acc_w
+    assert len(omegas) * T <= 1.2 * bang
+    if abs(err) > 1.0:
+        assert len(omegas) * T < 0.6 * abs(err) / (c.acc_w * law._REVERSAL)
+
+
+def test_under_nav2s_limits_the_aligning_turn_runs_at_them():
+    # From (0, 1, 0) the goal at the origin lies 90 degrees off: a quarter turn first.
+    ctrl, sim = _limited((0.0, 1.0, 0.0), 2.5, 3.2)
+    res = simulate(ctrl, sim, 25.0)
+    t, mode = res.column("t"), res.column("mode")
+    aligning = t[mode == ALIGNING]
+    assert aligning.size > 0 and mode[0] == ALIGNING
+    # Speeding up at 3.2 rad/s^2 and braking at half of it, a quarter turn is within the
+    # 0.06 rad where the approach takes over after 1.44 s (1.40 measured); held to
+    # 3.2 x 0.15 = 0.48 rad/s, the law's turn took 3.26 s.
+    assert aligning[-1] - aligning[0] <= 1.6
+    m = res.metrics
+    assert m["final_position_error"] <= 0.01 and m["final_heading_error"] <= 0.01, m

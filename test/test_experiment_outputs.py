@@ -140,6 +140,68 @@ def test_matplotlib_without_artist_docstrings_draws_the_same(tmp_path):
     assert np.array_equal(_pixels(tmp_path / "quick.png"), _pixels(tmp_path / "here.png"))
 
 
+@pytest.mark.parametrize("runs", [1, 3])
+def test_the_figure_in_two_halves_is_the_figure_drawn_whole_to_the_byte(tmp_path, runs):
+    ctrl, sim = load_params([str(CONFIG)])
+    res = simulate(ctrl, sim, 2.0, 2000.0, compiled=False)
+    if runs == 1:
+        spec = plotting.prepare_run(res)
+    else:  # overlaid runs: dashed styles, labels, the legend in two columns
+        setup = plotting.PlotSetup(ctrl.goal, sim.a, sim.b, ctrl.gamma, ctrl.epsilon, ctrl.k2)
+        spec = plotting.prepare([(f"run {i}", res.run_data()) for i in range(runs)], setup,
+                                title="three")
+    plotting.draw(spec, tmp_path / "whole.png")
+    top_fig, bottom_fig = plotting.blank(), plotting.blank()
+    top = plotting.render_half(spec, top_fig, "top")
+    bottom = plotting.render_half(spec, bottom_fig, "bottom")
+    white = np.uint32(0xFFFFFFFF)
+    drawn_top = top.view(np.uint32)[..., 0] != white
+    drawn_bottom = bottom.view(np.uint32)[..., 0] != white
+    assert drawn_top.any() and drawn_bottom.any() and not (drawn_top & drawn_bottom).any()
+    plotting.save_pixels(plotting.overlay(top, bottom, top_fig), tmp_path / "halves.png",
+                         top_fig)
+    assert (tmp_path / "halves.png").read_bytes() == (tmp_path / "whole.png").read_bytes()
+
+
+def test_the_helper_draws_half_and_if_it_fails_the_first_process_draws_all(tmp_path):
+    from ssmr_study.plot_process import _cores
+
+    if _cores() < 2:
+        pytest.skip("one core: the figure is drawn whole by one process (no helper)")
+    spec = plotting.prepare_run(simulate(*load_params([str(CONFIG)]), 1.0, 500.0,
+                                         compiled=False))
+    plotting.draw(spec, tmp_path / "here.png")
+    import pickle
+
+    (tmp_path / "spec.pkl").write_bytes(pickle.dumps(spec))
+    for how in ("draw", "raise", "exit"):  # "draw": the helper draws its half (it is there)
+        p = _python(textwrap.dedent(f"""
+            import os, pickle
+            from pathlib import Path
+            from ssmr_study import plot_process as pp, plotting
+            drawn = []
+            def render_half(spec, fig, half, orig=plotting.render_half):
+                if half == "bottom":
+                    Path({str(tmp_path)!r}, "helper-" + {how!r}).write_text(str(os.getpid()))
+                    if {how!r} == "draw":
+                        return orig(spec, fig, half)
+                    if {how!r} == "exit":
+                        os._exit(3)
+                    raise RuntimeError("no")
+                drawn.append(half)
+                return orig(spec, fig, half)
+            plotting.render_half = render_half
+            p = pp.PlotProcess()
+            p.submit(pickle.loads(Path({str(tmp_path / 'spec.pkl')!r}).read_bytes()),
+                     Path({str(tmp_path / (how + '.png'))!r}))
+            print(p.result().name)
+            """))
+        assert p.returncode == 0 and p.stdout.split() == [f"{how}.png"], p.stdout + p.stderr
+        assert (tmp_path / f"{how}.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+        helper = int((tmp_path / f"helper-{how}").read_text())  # another process than ours
+        assert helper != os.getpid()
+
+
 def test_wanted_guesses_the_single_run_with_a_plot():
     assert wanted(RUN)
     assert wanted(["--params", "a.yaml", "--trajectory", "csv"])

@@ -234,3 +234,28 @@ def test_a_function_without_a_source_file_compiles_without_a_cache():
         print(jit.is_compiled(g), g(0.3) == f(0.3))
     """)
     assert out.split() == ["True", "True"]
+
+
+@needs_numba
+def test_direct_skips_the_typing_only_for_argument_kinds_seen_before():
+    from typing import NamedTuple
+
+    import numba
+    import numpy as np
+
+    class P(NamedTuple):
+        a: float
+        k: int
+
+    d = jit.Direct(numba.njit(lambda p, x: p.a * x[0] + p.k))
+    x = np.array([3.0])
+    assert d(P(2.0, 1), x) == 7.0 and len(d._entries) == 1  # typed once, by the dispatcher
+    entry = next(iter(d._entries.values()))
+    assert entry is not d.fn and type(entry).__name__ == "builtin_function_or_method"
+    assert d(P(0.5, 2), x) == 3.5 and len(d._entries) == 1  # same kinds: the wrapper
+    # Another kind of field or array: typed (and compiled) anew, not cast into the first.
+    assert d(P(2, 1), x) == 7.0 and len(d._entries) == 2
+    assert d(P(2.0, 1), x.astype(np.float32)) == 7.0 and len(d._entries) == 3
+    assert d(P(2.0, 1), x[::-1]) == 7.0  # a view with the same flags: the same entry
+    assert len(d.fn.signatures) == 3
+    assert jit.direct(d.fn.py_func) is d.fn.py_func  # not compiled: the function itself

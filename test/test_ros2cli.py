@@ -291,3 +291,24 @@ def test_ros2_run_help_and_startup_errors(ros2, tmp_path):
                      f" {tmp_path / 'missing.yaml'}")
         assert r.returncode == 2, r.stderr
         assert r.stderr.strip().count("\n") == 0 and "no such file" in r.stderr, r.stderr
+
+
+def test_the_lag_overlay_stacks_on_minitracker_through_ros2_run(cli, ws, tmp_path):
+    # config/lag_70ms.yaml given after minitracker.yaml, as a user on a lagging drive would.
+    import os
+
+    domain = unique_domain_id()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
+    s = Session(cli, ws, env, tmp_path)
+    try:
+        s.start("ros2 run ssmr_stabilizer ssmr_controller --ros-args -r __ns:=/lag"
+                f" --params-file {SHARE}/config/minitracker.yaml"
+                f" --params-file {SHARE}/config/lag_70ms.yaml", "ctrl")
+        p = dump(s, "/lag/ssmr_controller")
+        # the overlay's two, and minitracker.yaml's own values beside them
+        assert (p["k1"], p["latency"]) == (12.0, 0.04), p
+        assert (p["v_max"], p["discretization"], p["accel_max"]) == (0.3, "sampled",
+                                                                      [8.0, 45.0]), p
+    finally:
+        s.close()
+        release_domain(domain)

@@ -326,3 +326,35 @@ def test_parse_key_names_the_bad_part():
         parse_key("ssmr_controller.psi0[2]")
     with pytest.raises(ValueError, match="not a list"):
         parse_key("ssmr_controller.gamma[0]")
+
+
+@pytest.mark.parametrize("n, workers", [(10000, 2), (1000, 2), (1000, 1), (64, 2), (7, 3), (1, 1)])
+def test_guided_batches_cover_every_run_once_and_shrink_to_the_end(n, workers):
+    from ssmr_study.sweep import MAX_BATCH, MIN_BATCH, batch_sizes
+
+    sizes = batch_sizes(n, workers)
+    assert sum(sizes) == n and all(1 <= b <= MAX_BATCH for b in sizes)
+    assert sizes == sorted(sizes, reverse=True)  # the large tasks first, the small at the end
+    assert all(b >= min(MIN_BATCH, n // (16 * workers)) for b in sizes[:-1])
+    if n >= 1000:  # a large sweep: few tasks, yet the last ones small
+        assert len(sizes) < n / 30 and sizes[-2] <= MIN_BATCH
+    assert batch_sizes(10, workers, batch=3) == [3, 3, 3, 1]
+
+
+def test_the_sweep_settings_reach_dask_through_the_environment():
+    """What ``python -m ssmr_study.dask_setup`` exports, a ``dask worker`` reads as the
+    embedded cluster's settings."""
+    from ssmr_study.dask_setup import SWEEP_CONFIG, environment
+
+    out = subprocess.run(
+        [sys.executable, "-m", "ssmr_study.dask_setup"], capture_output=True, text=True,
+        check=True, cwd=ROOT).stdout
+    env = dict(line.removeprefix("export ").split("=", 1) for line in out.splitlines())
+    assert env == environment()
+    code = ("import json, dask, distributed; print(json.dumps({k: dask.config.get(k) for k in "
+            f"{sorted(SWEEP_CONFIG)!r}}}))")
+    got = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={**os.environ, **env}).stdout
+    assert json.loads(got) == SWEEP_CONFIG
+    assert json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                     text=True, check=True).stdout) != SWEEP_CONFIG
