@@ -77,6 +77,34 @@ def serial(plan: Plan) -> dict:
             "cores_used": cpu / wall}
 
 
+def _serial_into(plan: Plan, conn) -> None:
+    conn.send(serial(plan))
+    conn.close()
+
+
+def parallel_ceiling(plan: Plan, n: int = 2) -> dict:
+    """The serial loop in ``n`` plain processes at once (forked, no Dask, no table): what
+    ``n`` workers could reach on this machine at best, the cores' shared caches and memory
+    included. Each process runs every point of ``plan``; runs/s = all runs over the wall time
+    until the last ends."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    pipes = [ctx.Pipe(duplex=False) for _ in range(n)]
+    t0 = time.perf_counter()
+    procs = [ctx.Process(target=_serial_into, args=(plan, w)) for _, w in pipes]
+    for p in procs:
+        p.start()
+    each = [r.recv() for r, _ in pipes]
+    wall = time.perf_counter() - t0
+    for p in procs:
+        p.join()
+    runs = sum(e["runs"] for e in each)
+    cpu = sum(e["cpu_s"] for e in each)
+    return {"processes": n, "wall_s": wall, "runs_per_s": runs / wall, "cpu_s": cpu,
+            "cpu_ms_per_run": 1e3 * cpu / runs, "cores_used": cpu / wall}
+
+
 def warm(cluster: Cluster) -> None:
     """Imports and first-call costs on every worker, out of the timed passes."""
     cluster.client.run(lambda: __import__("ssmr_study.experiment") and None)
@@ -280,6 +308,12 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
                      f"serial in-process {base:.1f} runs/s: {d['ratio_to_serial']:.2f}x"
                      f" (batch {d['batch']}; {d['cores_used']:.2f} cores used, CPU per run"
                      f" {d['cpu_ratio_to_serial']:.2f}x serial)"))
+    if "parallel_ceiling" in data:  # JSON of an earlier run may not have it
+        c = data["parallel_ceiling"]
+        rows.append(("the serial loop in 2 plain processes at once, no Dask (runs/s)",
+                     f"{c['runs_per_s']:.1f}", f"serial {base:.1f} runs/s: "
+                     f"{c['ratio_to_serial']:.2f}x, the 2 workers' ceiling here (CPU per run"
+                     f" {c['cpu_ratio_to_serial']:.2f}x serial)"))
     rows.append(("sweep scaling, 2 vs 1 worker", f"{data['scaling_2_vs_1']:.2f}x",
                  f"cluster start {data['dask']['2']['cluster_start_s']:.1f} s, once"))
     o = data["overhead"]
@@ -322,6 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs_per_trial": args.runs_per_trial}}
     plan = plan_of(args.runs, args.duration)
     before = serial(plan)
+    ceiling = parallel_ceiling(plan, 2)  # before any Dask thread: forking is safe
     res["dask"] = {}
     for n in (1, 2):
         t0 = time.perf_counter()
@@ -349,6 +384,9 @@ def main(argv: list[str] | None = None) -> int:
     cpu_base = min(before["cpu_ms_per_run"], after["cpu_ms_per_run"])
     res["serial"] = {"before": before, "after": after, "runs_per_s": base,
                      "cpu_ms_per_run": cpu_base}
+    ceiling["ratio_to_serial"] = ceiling["runs_per_s"] / base
+    ceiling["cpu_ratio_to_serial"] = ceiling["cpu_ms_per_run"] / cpu_base
+    res["parallel_ceiling"] = ceiling
     for d in res["dask"].values():
         d["ratio_to_serial"] = d["runs_per_s"] / base
         # CPU per run against the serial loop's: Dask's cost, whatever share of the
@@ -362,7 +400,8 @@ def main(argv: list[str] | None = None) -> int:
          f"{1 / res['dask']['1']['ratio_to_serial']:.2f}x",
          f"serial {1e3 / base:.2f} ms/run", 1 / res["dask"]["1"]["ratio_to_serial"] <= 1.2],
         ["2 workers on 2 cores >= 1.7x serial throughput",
-         f"{res['dask']['2']['ratio_to_serial']:.2f}x", f"serial {base:.1f} runs/s",
+         f"{res['dask']['2']['ratio_to_serial']:.2f}x", f"serial {base:.1f} runs/s; 2 plain"
+         f" processes, no Dask: {ceiling['ratio_to_serial']:.2f}x",
          res["dask"]["2"]["ratio_to_serial"] >= 1.7]]
     if "scheduler_1" in res["dask"]:
         r = 1 / res["dask"]["scheduler_1"]["ratio_to_serial"]
@@ -396,6 +435,11 @@ def show(r: dict) -> None:
           f"{max(s['before']['cores_used'], s['after']['cores_used']):7.2f}"
           f"{1.0:9.2f}  {s['before']['runs_per_s']:.2f} before, {s['after']['runs_per_s']:.2f}"
           f" after (the faster counts); {s['cpu_ms_per_run']:.1f} ms CPU per run")
+    if "parallel_ceiling" in r:
+        c = r["parallel_ceiling"]
+        print(f"{'2 plain processes, no Dask':34}{c['runs_per_s']:9.2f}"
+              f"{c['ratio_to_serial']:10.2f}{c['cores_used']:7.2f}"
+              f"{c['cpu_ratio_to_serial']:9.2f}  the serial loop in each: 2 workers' ceiling")
     for k, label in (("1", "Dask, 1 worker"), ("2", "Dask, 2 workers"),
                      ("2_batch1", "Dask, 2 workers, 1 run per task"),
                      ("scheduler_1", "--scheduler, 1 'dask worker'"),
