@@ -5,8 +5,10 @@ All in one run, against a baseline measured in the same run:
 
 1. Serial baseline: the sweep's runs (``--runs`` grid points of the paper's Gamma = 8 case,
    ``--duration`` s each at 2 kHz) one after the other in this process, through the task
-   function itself (``run_batch``, no Dask, no table), once before and once after the Dask
-   passes (the faster is the baseline; both are reported: the machine is shared).
+   function itself (``run_batch``, no Dask, no table), after a warm-up (numba's start-up is
+   paid once per process), before, between and after the Dask passes: the fastest counts
+   (the machine is shared: one pass varies by up to 25 %), every pass is reported. And the
+   same loop in 2 plain processes at once (forked, no Dask): what 2 workers could reach here.
 2. The same sweep by ``run_sweep`` (table written as runs finish) on an embedded LocalCluster
    of 1 and of 2 worker processes, the fastest of ``--repeats`` passes: runs/s, ratio to
    serial, scaling 2 vs 1; on 2 workers also with one run per task (``--batch 1``) against
@@ -355,9 +357,15 @@ def main(argv: list[str] | None = None) -> int:
         "control_rate_hz": 2000.0, "tiny_tasks": args.tiny, "trials": args.trials,
         "runs_per_trial": args.runs_per_trial}}
     plan = plan_of(args.runs, args.duration)
+    # The first calls load numba and its cache (about 1 s of CPU, paid once per process):
+    # out of the timed passes, as warm() keeps them out of the workers'.
+    serial(plan_of(8, args.duration))
     before = serial(plan)
-    ceiling = parallel_ceiling(plan, 2)  # before any Dask thread: forking is safe
+    # Before any Dask thread, so that forking is safe; the faster of two, as for Dask.
+    ceiling = max((parallel_ceiling(plan, 2) for _ in range(2)),
+                  key=lambda c: c["runs_per_s"])
     res["dask"] = {}
+    between: list[dict] = []
     for n in (1, 2):
         t0 = time.perf_counter()
         with Cluster(workers=n) as cluster:
@@ -366,6 +374,7 @@ def main(argv: list[str] | None = None) -> int:
             d = dask_sweep(cluster, plan, None, args.repeats)
             d["cluster_start_s"] = start
             res["dask"][str(n)] = d
+            between.append(serial(plan))  # the baseline again, beside each cluster's passes
             if n == 2:
                 res["dask"]["2_batch1"] = dask_sweep(cluster, plan, 1, args.repeats)
                 run_ms = before["ms_per_run"]
@@ -379,10 +388,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.big:
         res["big"] = big_sweep(args.big, 10.0)
     after = serial(plan)
-    best = max(before, after, key=lambda p: p["runs_per_s"])
-    base = best["runs_per_s"]
-    cpu_base = min(before["cpu_ms_per_run"], after["cpu_ms_per_run"])
-    res["serial"] = {"before": before, "after": after, "runs_per_s": base,
+    # The fastest serial pass is the baseline, as the fastest pass of each Dask sweep counts:
+    # on this shared machine one pass of the same loop varies by up to 25 %.
+    passes = [before, *between, after]
+    base = max(p["runs_per_s"] for p in passes)
+    cpu_base = min(p["cpu_ms_per_run"] for p in passes)
+    res["serial"] = {"before": before, "after": after, "between": between,
+                     "runs_per_s_all": [p["runs_per_s"] for p in passes], "runs_per_s": base,
                      "cpu_ms_per_run": cpu_base}
     ceiling["ratio_to_serial"] = ceiling["runs_per_s"] / base
     ceiling["cpu_ratio_to_serial"] = ceiling["cpu_ms_per_run"] / cpu_base
@@ -433,8 +445,8 @@ def show(r: dict) -> None:
     print(f"{'':34}{'runs/s':>9}{'x serial':>10}{'cores':>7}{'CPU/run':>9}  notes")
     print(f"{'serial, in process (baseline)':34}{s['runs_per_s']:9.2f}{1.0:10.2f}"
           f"{max(s['before']['cores_used'], s['after']['cores_used']):7.2f}"
-          f"{1.0:9.2f}  {s['before']['runs_per_s']:.2f} before, {s['after']['runs_per_s']:.2f}"
-          f" after (the faster counts); {s['cpu_ms_per_run']:.1f} ms CPU per run")
+          f"{1.0:9.2f}  passes {', '.join(f'{x:.0f}' for x in s['runs_per_s_all'])}"
+          f" (the fastest counts); {s['cpu_ms_per_run']:.1f} ms CPU per run")
     if "parallel_ceiling" in r:
         c = r["parallel_ceiling"]
         print(f"{'2 plain processes, no Dask':34}{c['runs_per_s']:9.2f}"

@@ -39,7 +39,7 @@ SCRIPTS = {
                                        "4000", "8000", "16000", "--search-duration", "5"]),
     "soak": ("soak.py", ["--minutes", "0.5"]),
     "sweep": ("bench_sweep.py", ["--runs", "1000", "--duration", "10", "--tiny", "1000",
-                                 "--trials", "8", "--scheduler", "--big", "10000"]),
+                                 "--trials", "8", "--repeats", "3", "--scheduler", "--big", "10000"]),
     "peers": ("bench_peers.py", ["--seeds", "8", "--ablation"]),
     "realtime": ("bench_realtime.py", ["--seconds", "5"]),
     "cmd_qos": ("bench_cmd_qos.py", ["--seconds", "10"]),
