@@ -124,11 +124,32 @@ def cpu_now(cluster: Cluster, procs: DaskProcesses | None = None) -> float:
     return sum(cluster.client.run(time.process_time).values()) + time.process_time()
 
 
+def _range(d: dict, inverse: bool = False) -> str:
+    r = [1 / x if inverse else x for x in d["paired_ratios"]]
+    return f"{min(r):.2f}-{max(r):.2f}x"
+
+
+def _paired(passes: list[dict], serials: list[dict]) -> dict:
+    """Each pass against the serial passes just before and after it (the geometric mean of
+    their runs/s, the mean of their CPU per run): the machine's speed drifts by tens of per
+    cent over minutes here, and a pair shares its moment. The medians over the pairs."""
+    ratios, cpus = [], []
+    for i, p in enumerate(passes):
+        a, b = serials[i], serials[i + 1]
+        ratios.append(p["runs_per_s"] / math.sqrt(a["runs_per_s"] * b["runs_per_s"]))
+        cpus.append(p["cpu_ms_per_run"] / (0.5 * (a["cpu_ms_per_run"] + b["cpu_ms_per_run"])))
+    return {"paired_ratio": statistics.median(ratios), "paired_ratios": ratios,
+            "paired_cpu_ratio": statistics.median(cpus), "paired_cpu_ratios": cpus,
+            "serial_runs_per_s": [x["runs_per_s"] for x in serials]}
+
+
 def dask_sweep(cluster: Cluster, plan: Plan, batch: int | None, repeats: int,
-               procs: DaskProcesses | None = None) -> dict:
+               procs: DaskProcesses | None = None, paired: bool = False) -> dict:
     """The fastest of ``repeats`` sweeps (a busy machine only ever slows a pass down), with
-    the CPU it took: ``cores_used`` = CPU / wall shows how much of the machine it got."""
-    passes = []
+    the CPU it took: ``cores_used`` = CPU / wall shows how much of the machine it got.
+    ``paired``: a serial pass in this process (the cluster idle) before the first sweep and
+    after each, and each sweep's ratio to the two beside it (:func:`_paired`)."""
+    passes, serials = [], [serial(plan)] if paired else []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as d:
             c0 = cpu_now(cluster, procs)
@@ -136,16 +157,25 @@ def dask_sweep(cluster: Cluster, plan: Plan, batch: int | None, repeats: int,
             res = run_sweep(plan, Path(d), run_point, cluster=cluster, batch=batch,
                             progress=False)
             wall = time.perf_counter() - t0
-            passes.append((wall, cpu_now(cluster, procs) - c0))
+            cpu = cpu_now(cluster, procs) - c0
         assert res.ran == plan.size() and not res.failed
+        passes.append({"wall_s": wall, "cpu_s": cpu, "runs_per_s": plan.size() / wall,
+                       "cpu_ms_per_run": 1e3 * cpu / plan.size()})
+        if paired:
+            serials.append(serial(plan))
     from ssmr_study.sweep import batch_sizes
 
-    wall, cpu = min(passes)
+    best = min(passes, key=lambda p: p["wall_s"])
+    wall, cpu = best["wall_s"], best["cpu_s"]
     sizes = batch_sizes(plan.size(), cluster.n_workers, batch)
-    return {"workers": cluster.n_workers, "wall_s": wall, "wall_s_all": [w for w, _ in passes],
-            "runs_per_s": plan.size() / wall, "cpu_s": cpu, "cores_used": cpu / wall,
-            "cpu_ms_per_run": 1e3 * cpu / plan.size(),
-            "batch": batch or f"{max(sizes)}..{min(sizes)}", "tasks": len(sizes)}
+    out = {"workers": cluster.n_workers, "wall_s": wall,
+           "wall_s_all": [p["wall_s"] for p in passes],
+           "runs_per_s": plan.size() / wall, "cpu_s": cpu, "cores_used": cpu / wall,
+           "cpu_ms_per_run": 1e3 * cpu / plan.size(),
+           "batch": batch or f"{max(sizes)}..{min(sizes)}", "tasks": len(sizes)}
+    if paired:
+        out.update(_paired(passes, serials), serial_passes=serials)
+    return out
 
 
 def overhead(cluster: Cluster, n: int, run_ms: float) -> dict:
@@ -237,7 +267,7 @@ def scheduler_sweep(plan: Plan, repeats: int, tuned: bool = True) -> dict:
                 while cluster.n_workers < 1 and time.monotonic() < end:
                     time.sleep(0.1)
                 warm(cluster)
-                return dask_sweep(cluster, plan, None, repeats, procs)
+                return dask_sweep(cluster, plan, None, repeats, procs, paired=True)
         finally:
             procs.close()
 
@@ -309,13 +339,17 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
         rows.append((f"sweep on Dask, {label} (runs/s)", f"{d['runs_per_s']:.1f}",
                      f"serial in-process {base:.1f} runs/s: {d['ratio_to_serial']:.2f}x"
                      f" (batch {d['batch']}; {d['cores_used']:.2f} cores used, CPU per run"
-                     f" {d['cpu_ratio_to_serial']:.2f}x serial)"))
+                     f" {d['cpu_ratio_to_serial']:.2f}x serial)" + (
+                         f"; paired with the serial passes beside each: {d['paired_ratio']:.2f}x"
+                         f", CPU per run {d['paired_cpu_ratio']:.2f}x" if "paired_ratio" in d
+                         else "")))
     if "parallel_ceiling" in data:  # JSON of an earlier run may not have it
         c = data["parallel_ceiling"]
         rows.append(("the serial loop in 2 plain processes at once, no Dask (runs/s)",
                      f"{c['runs_per_s']:.1f}", f"serial {base:.1f} runs/s: "
                      f"{c['ratio_to_serial']:.2f}x, the 2 workers' ceiling here (CPU per run"
-                     f" {c['cpu_ratio_to_serial']:.2f}x serial)"))
+                     f" {c['cpu_ratio_to_serial']:.2f}x serial)" + (
+                         f"; paired: {c['paired_ratio']:.2f}x" if "paired_ratio" in c else "")))
     rows.append(("sweep scaling, 2 vs 1 worker", f"{data['scaling_2_vs_1']:.2f}x",
                  f"cluster start {data['dask']['2']['cluster_start_s']:.1f} s, once"))
     o = data["overhead"]
@@ -361,9 +395,13 @@ def main(argv: list[str] | None = None) -> int:
     # out of the timed passes, as warm() keeps them out of the workers'.
     serial(plan_of(8, args.duration))
     before = serial(plan)
-    # Before any Dask thread, so that forking is safe; the faster of two, as for Dask.
-    ceiling = max((parallel_ceiling(plan, 2) for _ in range(2)),
-                  key=lambda c: c["runs_per_s"])
+    # Before any Dask thread, so that forking is safe; paired with serial passes, as the
+    # Dask sweeps are.
+    cpasses, cserials = [], [serial(plan)]
+    for _ in range(args.repeats):
+        cpasses.append(parallel_ceiling(plan, 2))
+        cserials.append(serial(plan))
+    ceiling = {**max(cpasses, key=lambda c: c["runs_per_s"]), **_paired(cpasses, cserials)}
     res["dask"] = {}
     between: list[dict] = []
     for n in (1, 2):
@@ -371,10 +409,10 @@ def main(argv: list[str] | None = None) -> int:
         with Cluster(workers=n) as cluster:
             start = time.perf_counter() - t0
             warm(cluster)
-            d = dask_sweep(cluster, plan, None, args.repeats)
+            d = dask_sweep(cluster, plan, None, args.repeats, paired=True)
             d["cluster_start_s"] = start
             res["dask"][str(n)] = d
-            between.append(serial(plan))  # the baseline again, beside each cluster's passes
+            between.extend(d["serial_passes"])
             if n == 2:
                 res["dask"]["2_batch1"] = dask_sweep(cluster, plan, 1, args.repeats)
                 run_ms = before["ms_per_run"]
@@ -390,7 +428,7 @@ def main(argv: list[str] | None = None) -> int:
     after = serial(plan)
     # The fastest serial pass is the baseline, as the fastest pass of each Dask sweep counts:
     # on this shared machine one pass of the same loop varies by up to 25 %.
-    passes = [before, *between, after]
+    passes = [before, *cserials, *between, after]
     base = max(p["runs_per_s"] for p in passes)
     cpu_base = min(p["cpu_ms_per_run"] for p in passes)
     res["serial"] = {"before": before, "after": after, "between": between,
@@ -407,18 +445,22 @@ def main(argv: list[str] | None = None) -> int:
     res["scaling_2_vs_1"] = res["dask"]["2"]["runs_per_s"] / res["dask"]["1"]["runs_per_s"]
     res["batching_gain_2_workers"] = (res["dask"]["2"]["runs_per_s"]
                                       / res["dask"]["2_batch1"]["runs_per_s"])
+    d1, d2 = res["dask"]["1"], res["dask"]["2"]
     res["targets"] = [
         ["a run on 1 Dask worker costs <= 1.2x in process",
-         f"{1 / res['dask']['1']['ratio_to_serial']:.2f}x",
-         f"serial {1e3 / base:.2f} ms/run", 1 / res["dask"]["1"]["ratio_to_serial"] <= 1.2],
+         f"{1 / d1['paired_ratio']:.2f}x", f"median of {len(d1['paired_ratios'])} passes, each"
+         f" against the serial passes beside it ({_range(d1, True)}); fastest pass against"
+         f" the fastest serial {1 / d1['ratio_to_serial']:.2f}x", 1 / d1["paired_ratio"] <= 1.2],
         ["2 workers on 2 cores >= 1.7x serial throughput",
-         f"{res['dask']['2']['ratio_to_serial']:.2f}x", f"serial {base:.1f} runs/s; 2 plain"
-         f" processes, no Dask: {ceiling['ratio_to_serial']:.2f}x",
-         res["dask"]["2"]["ratio_to_serial"] >= 1.7]]
+         f"{d2['paired_ratio']:.2f}x", f"paired, as above ({_range(d2)}); fastest against"
+         f" fastest {d2['ratio_to_serial']:.2f}x; 2 plain processes, no Dask, paired: "
+         f"{ceiling['paired_ratio']:.2f}x", d2["paired_ratio"] >= 1.7]]
     if "scheduler_1" in res["dask"]:
-        r = 1 / res["dask"]["scheduler_1"]["ratio_to_serial"]
+        ds = res["dask"]["scheduler_1"]
+        r = 1 / ds["paired_ratio"]
         res["targets"].append(["a run on 1 'dask worker' behind --scheduler costs <= 1.2x",
-                               f"{r:.2f}x", f"serial {1e3 / base:.2f} ms/run", r <= 1.2])
+                               f"{r:.2f}x", f"paired ({_range(ds, True)}); fastest against"
+                               f" fastest {1 / ds['ratio_to_serial']:.2f}x", r <= 1.2])
     if "big" in res:
         b = res["big"]
         res["targets"].append([f"{b['runs']}-run sweep of 10 s paper runs, 2 workers, < 45 s",
@@ -451,7 +493,8 @@ def show(r: dict) -> None:
         c = r["parallel_ceiling"]
         print(f"{'2 plain processes, no Dask':34}{c['runs_per_s']:9.2f}"
               f"{c['ratio_to_serial']:10.2f}{c['cores_used']:7.2f}"
-              f"{c['cpu_ratio_to_serial']:9.2f}  the serial loop in each: 2 workers' ceiling")
+              f"{c['cpu_ratio_to_serial']:9.2f}  the serial loop in each: 2 workers' ceiling;"
+              f" paired {c['paired_ratio']:.2f}x")
     for k, label in (("1", "Dask, 1 worker"), ("2", "Dask, 2 workers"),
                      ("2_batch1", "Dask, 2 workers, 1 run per task"),
                      ("scheduler_1", "--scheduler, 1 'dask worker'"),
@@ -460,7 +503,9 @@ def show(r: dict) -> None:
             continue
         d = r["dask"][k]
         note = (f"batch {d['batch']}" + (f", cluster start {d['cluster_start_s']:.2f} s (once)"
-                                          if "cluster_start_s" in d else ""))
+                                          if "cluster_start_s" in d else "")
+                + (f"; paired {d['paired_ratio']:.2f}x (CPU {d['paired_cpu_ratio']:.2f}x)"
+                   if "paired_ratio" in d else ""))
         print(f"{label:34}{d['runs_per_s']:9.2f}{d['ratio_to_serial']:10.2f}"
               f"{d['cores_used']:7.2f}{d['cpu_ratio_to_serial']:9.2f}  {note}")
     print("(cores: CPU s per wall s the pass got; CPU/run: CPU per run, workers + client +"
