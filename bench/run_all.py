@@ -32,14 +32,14 @@ BENCH = ROOT / "bench"
 #: name -> (script, arguments): modest durations, minutes in all.
 SCRIPTS = {
     "core": ("bench_core.py", ["--repeats", "7"]),
-    "startup": ("bench_startup.py", ["--repeats", "3"]),
+    "startup": ("bench_startup.py", ["--repeats", "7"]),
     "memory": ("bench_memory.py", ["--duration", "10", "--long-duration", "20"]),
     "ros_loop": ("bench_ros_loop.py", ["--rate", "1000", "--seconds", "5"]),
     "recorder": ("bench_recorder.py", ["--duration", "10", "--baseline", "--search", "2000",
                                        "4000", "8000", "16000", "--search-duration", "5"]),
     "soak": ("soak.py", ["--minutes", "0.5"]),
     "sweep": ("bench_sweep.py", ["--runs", "1000", "--duration", "10", "--tiny", "1000",
-                                 "--trials", "8", "--repeats", "3", "--scheduler", "--big", "10000"]),
+                                 "--trials", "8", "--repeats", "5", "--scheduler", "--big", "10000"]),
     "peers": ("bench_peers.py", ["--seeds", "8", "--ablation"]),
     "realtime": ("bench_realtime.py", ["--seconds", "5"]),
     "cmd_qos": ("bench_cmd_qos.py", ["--seconds", "10"]),
