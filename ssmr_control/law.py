@@ -89,7 +89,8 @@ _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a sp
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
 _ASTRAY = 2.0  # times the fitted reach psi2(0): a leg whose robot is farther off restarts
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
-_REVERSAL = 0.15  # s: under accel_max, speeds the limits stop within this (see braking_limits)
+_REVERSAL = 0.15  # s: under accel_max, turn rates the limits stop within this (braking_limits)
+_REVERSAL_V = 0.25  # s: the same for v_x (braking_limits)
 _TURN_SHARE = 0.5  # of accel_max's angular limit that the aligning turn brakes with (turn_command)
 
 
@@ -286,15 +287,15 @@ def braking_limits(c: LawConsts, s: LawState, X: float, Y: float, x1: float, psi
     the motion still planned: ``sqrt(2 a_v (d + psi2))`` with ``d`` the distance to the
     leg's goal and ``psi2`` (44) the lateral reach still planned, ``sqrt(2 a_omega (|x1| +
     psi1))`` with ``x1`` the heading error and ``psi1`` the swing still planned, and to
-    ``a _REVERSAL``, what the limits bring to rest within ``_REVERSAL`` (the sampled plan
-    turns its command around within a few periods: from a faster command the robot falls
-    behind the plan; 0.15-0.45 s measured, docs/control_law.md). Aimed at
+    ``a_v _REVERSAL_V`` and ``a_omega _REVERSAL``, what the limits bring to rest within that
+    time (the sampled plan turns its command around within a few periods: from a faster
+    command the robot falls behind the plan; 0.15-0.45 s measured, docs/control_law.md). Aimed at
     what it can stop on, the law seldom asks for a change the limits cut (braking then
     keeps the plan; a cut command leaves it)."""
     v_max, omega_max = c.v_max, c.omega_max
     if c.acc_v > 0.0:
         cap = min(math.sqrt(2.0 * c.acc_v * (math.hypot(X - s.lgx, Y - s.lgy) + psi2)),
-                  c.acc_v * _REVERSAL)
+                  c.acc_v * _REVERSAL_V)
         v_max = cap if v_max <= 0.0 else min(v_max, cap)
     if c.acc_w > 0.0:
         cap = min(math.sqrt(2.0 * c.acc_w * (abs(x1) + psi1)), c.acc_w * _REVERSAL)

@@ -143,3 +143,20 @@ def test_under_nav2s_limits_the_aligning_turn_runs_at_them():
     assert aligning[-1] - aligning[0] <= 1.6
     m = res.metrics
     assert m["final_position_error"] <= 0.01 and m["final_heading_error"] <= 0.01, m
+
+
+@pytest.mark.parametrize("told", [1.0, 1.2])
+def test_back_from_a_push_within_5_s_under_1_and_6(told):
+    """A 0.2 m sideways push of the robot at rest on its goal, under 1 m/s^2 and 6 rad/s^2:
+    back within 1 cm and 0.01 rad within 5 s, and there to the end (the drive back is held
+    to what the limits stop within ``_REVERSAL_V``: at 0.15 s, 5.4 s)."""
+    ctrl, sim = _limited((0.0, 0.0, 0.0), 1.0, 6.0, told)
+    assert ctrl.goal == (0.0, 0.0, 0.0)
+    push_at = 2.0
+    res = simulate(ctrl, sim, push_at + 8.0, pushes=((push_at, 0.0, 0.2),))
+    t = res.column("t")
+    err = np.hypot(res.column("X"), res.column("Y"))
+    head = np.abs(np.remainder(res.column("theta") + math.pi, 2 * math.pi) - math.pi)
+    assert err[t > push_at + 0.1].max() > 0.15  # pushed
+    out = np.nonzero((err > 0.01) | (head > 0.01))[0]
+    assert t[out[-1] + 1] - push_at <= 5.0
