@@ -7,7 +7,7 @@ All in one run, against a baseline measured in the same run:
    ``--duration`` s each at 2 kHz) one after the other in this process, through the task
    function itself (``run_batch``, no Dask, no table), after a warm-up (numba's start-up is
    paid once per process), before, between and after the Dask passes: the fastest counts
-   (the machine is shared: one pass varies by up to 25 %), every pass is reported. And the
+   (the machine is shared: one pass varied by up to 2x), every pass is reported. And the
    same loop in 2 plain processes at once (forked, no Dask): what 2 workers could reach here.
 2. The same sweep by ``run_sweep`` (table written as runs finish) on an embedded LocalCluster
    of 1 and of 2 worker processes, the fastest of ``--repeats`` passes: runs/s, ratio to
@@ -343,13 +343,11 @@ def headlines(data: dict) -> list[tuple[str, str, str]]:
                          f"; paired with the serial passes beside each: {d['paired_ratio']:.2f}x"
                          f", CPU per run {d['paired_cpu_ratio']:.2f}x" if "paired_ratio" in d
                          else "")))
-    if "parallel_ceiling" in data:  # JSON of an earlier run may not have it
-        c = data["parallel_ceiling"]
-        rows.append(("the serial loop in 2 plain processes at once, no Dask (runs/s)",
-                     f"{c['runs_per_s']:.1f}", f"serial {base:.1f} runs/s: "
-                     f"{c['ratio_to_serial']:.2f}x, the 2 workers' ceiling here (CPU per run"
-                     f" {c['cpu_ratio_to_serial']:.2f}x serial)" + (
-                         f"; paired: {c['paired_ratio']:.2f}x" if "paired_ratio" in c else "")))
+    c = data["parallel_ceiling"]
+    rows.append(("the serial loop in 2 plain processes at once, no Dask (runs/s)",
+                 f"{c['runs_per_s']:.1f}", f"serial {base:.1f} runs/s: "
+                 f"{c['ratio_to_serial']:.2f}x, the 2 workers' ceiling here (CPU per run"
+                 f" {c['cpu_ratio_to_serial']:.2f}x serial); paired: {c['paired_ratio']:.2f}x"))
     rows.append(("sweep scaling, 2 vs 1 worker", f"{data['scaling_2_vs_1']:.2f}x",
                  f"cluster start {data['dask']['2']['cluster_start_s']:.1f} s, once"))
     o = data["overhead"]
@@ -397,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
     before = serial(plan)
     # Before any Dask thread, so that forking is safe; paired with serial passes, as the
     # Dask sweeps are.
-    cpasses, cserials = [], [serial(plan)]
+    cpasses, cserials = [], [before]
     for _ in range(args.repeats):
         cpasses.append(parallel_ceiling(plan, 2))
         cserials.append(serial(plan))
@@ -428,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     after = serial(plan)
     # The fastest serial pass is the baseline, as the fastest pass of each Dask sweep counts:
     # on this shared machine one pass of the same loop varies by up to 25 %.
-    passes = [before, *cserials, *between, after]
+    passes = [*cserials, *between, after]
     base = max(p["runs_per_s"] for p in passes)
     cpu_base = min(p["cpu_ms_per_run"] for p in passes)
     res["serial"] = {"before": before, "after": after, "between": between,
@@ -489,12 +487,11 @@ def show(r: dict) -> None:
           f"{max(s['before']['cores_used'], s['after']['cores_used']):7.2f}"
           f"{1.0:9.2f}  passes {', '.join(f'{x:.0f}' for x in s['runs_per_s_all'])}"
           f" (the fastest counts); {s['cpu_ms_per_run']:.1f} ms CPU per run")
-    if "parallel_ceiling" in r:
-        c = r["parallel_ceiling"]
-        print(f"{'2 plain processes, no Dask':34}{c['runs_per_s']:9.2f}"
-              f"{c['ratio_to_serial']:10.2f}{c['cores_used']:7.2f}"
-              f"{c['cpu_ratio_to_serial']:9.2f}  the serial loop in each: 2 workers' ceiling;"
-              f" paired {c['paired_ratio']:.2f}x")
+    c = r["parallel_ceiling"]
+    print(f"{'2 plain processes, no Dask':34}{c['runs_per_s']:9.2f}"
+          f"{c['ratio_to_serial']:10.2f}{c['cores_used']:7.2f}"
+          f"{c['cpu_ratio_to_serial']:9.2f}  the serial loop in each: 2 workers' ceiling;"
+          f" paired {c['paired_ratio']:.2f}x")
     for k, label in (("1", "Dask, 1 worker"), ("2", "Dask, 2 workers"),
                      ("2_batch1", "Dask, 2 workers, 1 run per task"),
                      ("scheduler_1", "--scheduler, 1 'dask worker'"),
