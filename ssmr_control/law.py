@@ -48,7 +48,10 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
 * ``accel_max``: the command changes by at most ``a T`` per sample; the time scaling slows
   so that the state follows the command sent (:func:`accel_limit`). Where the limits would
   hold the law's turns below ``omega_max`` (:func:`turn_capped`), the aligning turn is a
-  rest-to-rest turn at them instead (:func:`turn_command`).
+  rest-to-rest turn at them instead (:func:`turn_command`), and with the initial rotation
+  and the hold on, the law goes in steps (:func:`stepwise`): the approach drives onto the
+  goal itself and stops there, then a turn in place to its heading (mode TURNING); a robot
+  that the turn left outside ``goal_tolerance`` starts the steps again.
 * ``latency``: the law acts on the pose carried ``latency`` ahead by the last command
   (:func:`ahead`), the pose that the command it computes will meet (a Smith predictor).
 * ``progress_timeout`` / ``progress_distance``: a progress check (:func:`_progress`); no
@@ -76,6 +79,7 @@ from .law_types import (
     FAILED,
     HOLDING,
     TRACKING,
+    TURNING,
     Command,
     LawConsts,
     LawState,
@@ -91,6 +95,7 @@ _ASTRAY = 2.0  # times the fitted reach psi2(0): a leg whose robot is farther of
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
 _REVERSAL = 0.15  # s: under accel_max, turn rates the limits stop within this (braking_limits)
 _REVERSAL_V = 0.25  # s: the same for v_x (braking_limits)
+_APPROACH_SHARE = 0.25  # of accel_max's linear limit that the approach brakes with (braking_limits)
 _TURN_SHARE = 0.5  # of accel_max's angular limit that the aligning turn brakes with (turn_command)
 
 
@@ -172,17 +177,21 @@ def approach_radius(c: LawConsts) -> float:
 def _start(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawState:
     """First sample after a restart: the initial rotation if due, the oscillator fit."""
     mode, lgx, lgy, lgth = TRACKING, c.gx, c.gy, c.gth
-    if c.rotation_tol > 0.0 and math.hypot(c.gx - X, c.gy - Y) > align_radius(c):
+    steps = stepwise(c)
+    d = math.hypot(c.gx - X, c.gy - Y)
+    if c.rotation_tol > 0.0 and d > (c.tol_xy if steps else align_radius(c)):
         # Face the goal, or put it straight behind, whichever turns less.
         bearing = wrap(math.atan2(c.gy - Y, c.gx - X) - theta)
         turn = bearing if abs(bearing) <= 0.5 * math.pi else wrap(bearing + math.pi)
         if abs(turn) > c.rotation_tol:
             mode, lgx, lgy, lgth = ALIGNING, X, Y, theta + turn
-        elif (abs(wrap(c.gth - theta - turn)) > c.rotation_tol
-              and math.hypot(c.gx - X, c.gy - Y) > approach_radius(c)):
-            # Facing it already, the goal's heading far off: drive there first, then turn
-            # (in one sweep the law would swing the robot round on the way).
+        elif steps or (abs(wrap(c.gth - theta - turn)) > c.rotation_tol
+                       and d > approach_radius(c)):
+            # Facing it already, the goal's heading far off (or in steps): drive there
+            # first, then turn (in one sweep the law would swing the robot round on the way).
             mode, lgx, lgy, lgth = APPROACHING, c.gx, c.gy, theta + turn
+    elif steps:
+        mode = TURNING  # within goal_tolerance of the goal's position: its heading is left
     return _fit(c, _with(s, mode, lgx, lgy, lgth, False, 0), X, Y, theta)
 
 
@@ -285,8 +294,11 @@ def braking_limits(c: LawConsts, s: LawState, X: float, Y: float, x1: float, psi
                    psi2: float) -> LawConsts:
     """``c`` with ``v_max``, ``omega_max`` lowered to what ``accel_max`` can stop from within
     the motion still planned: ``sqrt(2 a_v (d + psi2))`` with ``d`` the distance to the
-    leg's goal and ``psi2`` (44) the lateral reach still planned, ``sqrt(2 a_omega (|x1| +
-    psi1))`` with ``x1`` the heading error and ``psi1`` the swing still planned, and to
+    leg's goal and ``psi2`` (44) the lateral reach still planned (on the approach, a straight
+    drive, ``sqrt(2 (_APPROACH_SHARE a_v) d)``: braking at a quarter of the limit, the margin
+    for the command delay and the wheel loop that stopping on the goal needs),
+    ``sqrt(2 a_omega (|x1| + psi1))`` with ``x1`` the heading error and ``psi1`` the swing
+    still planned, and to
     ``a_v _REVERSAL_V`` and ``a_omega _REVERSAL``, what the limits bring to rest within that
     time (the sampled plan turns its command around within a few periods: from a faster
     command the robot falls behind the plan; 0.15-0.45 s measured, docs/control_law.md). Aimed at
@@ -294,7 +306,9 @@ def braking_limits(c: LawConsts, s: LawState, X: float, Y: float, x1: float, psi
     keeps the plan; a cut command leaves it)."""
     v_max, omega_max = c.v_max, c.omega_max
     if c.acc_v > 0.0:
-        cap = min(math.sqrt(2.0 * c.acc_v * (math.hypot(X - s.lgx, Y - s.lgy) + psi2)),
+        d = math.hypot(X - s.lgx, Y - s.lgy)
+        room = _APPROACH_SHARE * d if s.mode == APPROACHING else d + psi2
+        cap = min(math.sqrt(2.0 * c.acc_v * room),
                   c.acc_v * _REVERSAL_V)
         v_max = cap if v_max <= 0.0 else min(v_max, cap)
     if c.acc_w > 0.0:
@@ -382,9 +396,20 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
             s = _fit(c, _rearm(_with(s, APPROACHING, c.gx, c.gy, s.lgth, False, 0)), X, Y,
                      theta)
     elif s.mode == APPROACHING:
-        if math.hypot(X - c.gx, Y - c.gy) <= approach_radius(c):
+        d = math.hypot(X - c.gx, Y - c.gy)
+        if stepwise(c):
+            # The limits would hold the law's turns to a crawl: on to the goal itself,
+            # stopped there, then a turn in place to its heading.
+            if d <= c.tol_xy and abs(prev.v_x) * _HOLD_LEAD <= c.tol_xy:
+                s = _rearm(_with(s, TURNING, c.gx, c.gy, c.gth, False, 0))
+        elif d <= approach_radius(c):
             # There: the law to the goal, heading and all.
             s = _fit(c, _rearm(_with(s, TRACKING, c.gx, c.gy, c.gth, False, 0)), X, Y, theta)
+    elif s.mode == TURNING:
+        if abs(wrap(theta - c.gth)) <= c.tol_yaw and abs(prev.omega) * _HOLD_LEAD <= c.tol_yaw:
+            # Turned and slow, yet not in the hold: off the goal by more than goal_tolerance
+            # (the skid of the turn, noise): the steps again, from here.
+            s = _keep_progress(_start(c, law_reset(c), X, Y, theta), s)
     elif c.from_error and c.deadband > 0.0 and _spent(c, s):
         # The schedule has run down to eps with z3 still outside twice its band (the robot
         # slid or was nudged on the way): start again from here once it stays so (noise
@@ -397,7 +422,7 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
         s = _progress(c, s, X, Y, theta)
         if s.mode == FAILED:
             return _hold(c, s, prev, period, FAILED)
-    if s.mode == ALIGNING and turn_capped(c):
+    if s.mode == TURNING or (s.mode == ALIGNING and turn_capped(c)):
         return _turn(c, s, prev, X, Y, theta, period)
     return _law(c, s, prev, X, Y, theta, period)
 
@@ -410,12 +435,28 @@ def turn_capped(c: LawConsts) -> bool:
 
 
 @jitable
+def stepwise(c: LawConsts) -> bool:
+    """Whether the law goes to the goal in steps: where :func:`turn_capped`, with the initial
+    rotation and the hold on. A turn to face the goal (ALIGNING, if more than
+    ``initial_rotation_tolerance`` off), the approach onto the goal itself (APPROACHING,
+    until within ``goal_tolerance`` and slow), a turn in place to its heading (TURNING), and
+    the steps again from where the turn left the robot if that is not inside the hold. Under
+    such limits the law's sweeps crawl (held to ``a_omega _REVERSAL``) and, near the goal,
+    are swamped by the skid of a turning skid-steer (:func:`align_radius`), while a turn in
+    place moves the robot by a few millimetres at most."""
+    return turn_capped(c) and c.holds and c.rotation_tol > 0.0
+
+
+@jitable
 def turn_command(c: LawConsts, prev: Command, err: float,
                  period: float) -> tuple[float, float]:
     """``(v_x, omega)`` of a rest-to-rest turn by ``err`` (rad) under ``accel_max``: ``omega``
     toward ``sqrt(2 a |err|)`` (the speed braking at ``a`` stops from within ``err``; ``a`` is
     ``_TURN_SHARE`` of the limit, a margin for the delays between command and wheels), within
-    ``omega_max``, changed by at most ``a_omega T`` from the last; ``v_x`` ramped to zero."""
+    ``omega_max``, changed by at most ``a_omega T`` from the last; ``v_x`` ramped to zero.
+    ``err`` is taken one period on, less what the last command turns meanwhile: the command
+    computed now acts from then (without it the turn overshoots its end by up to 0.01 rad)."""
+    err -= prev.omega * max(period, 0.0)
     target = math.sqrt(2.0 * _TURN_SHARE * c.acc_w * abs(err))
     if c.omega_max > 0.0:
         target = min(target, c.omega_max)

@@ -16,7 +16,8 @@ HOLDING = 1  #: inside goal_tolerance: zero command until pushed out of reengage
 ALIGNING = 2  #: the law turns the robot in place to face the goal (initial rotation)
 APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
 FAILED = 4  #: no progress within progress_timeout: zero command until a new goal, a reset or a push
-MODE_NAMES = ("tracking", "holding", "aligning", "approaching", "failed")
+TURNING = 5  #: under accel_max, at the goal's position: a turn in place to the goal's heading
+MODE_NAMES = ("tracking", "holding", "aligning", "approaching", "failed", "turning")
 
 SCALING_CODES = {"paper": 0, "sqrt": 1, "none": 2}
 
@@ -110,7 +111,7 @@ class Command(NamedTuple):
     tau_s: float  # (49) (s)
     theta_err: float  # unwrapped theta~ (rad)
     z3_residual: float  # sampled law: z3(+) minus its target (0: met exactly)
-    mode: int  # TRACKING, HOLDING, ALIGNING, APPROACHING or FAILED
+    mode: int  # TRACKING, HOLDING, ALIGNING, APPROACHING, FAILED or TURNING
 
     @property
     def saturated(self) -> bool:

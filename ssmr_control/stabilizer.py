@@ -25,6 +25,7 @@ from .law_types import (
     IDLE,
     MODE_NAMES,
     TRACKING,
+    TURNING,
     Command,
     LawState,
     law_consts,
@@ -32,7 +33,7 @@ from .law_types import (
 from .params import ControllerParams
 
 __all__ = ["ALIGNING", "APPROACHING", "FAILED", "HOLDING", "MODE_NAMES", "PROGRESS_FAILED",
-           "TRACKING", "Command", "Output", "Stabilizer"]
+           "TRACKING", "TURNING", "Command", "Output", "Stabilizer"]
 
 #: Why the controller stopped in mode FAILED (``.format(params)``: the node's diagnostics).
 PROGRESS_FAILED = ("no progress: the error did not shrink by progress_distance ="
@@ -68,7 +69,7 @@ class Stabilizer:
 
     @property
     def mode(self) -> int:
-        """TRACKING, HOLDING, ALIGNING, APPROACHING or FAILED (:data:`MODE_NAMES`)."""
+        """TRACKING, HOLDING, ALIGNING, APPROACHING, FAILED or TURNING (:data:`MODE_NAMES`)."""
         return self.state.mode
 
     # The oscillator (29) and the scaled time (49), readable and settable (tests, a resumed run).

@@ -7,7 +7,10 @@
   from starts that the unlimited-aware law failed on end within 1 cm and 0.01 rad;
 * the compiled loop and the object loop agree bit for bit with the limits on;
 * where the limits hold the law's turns below ``omega_max``, the aligning turn is a
-  rest-to-rest turn at them (``turn_command``), near a bang-bang turn's time;
+  rest-to-rest turn at them (``turn_command``), near a bang-bang turn's time, and the law
+  goes in steps (``stepwise``): onto the goal, then a turn in place to its heading;
+* back from a 0.2 m push within 5 s under 1/6 and Nav2's 2.5/3.2, told the robot's limits
+  and 20 % looser ones;
 * off by default (the paper's configs: test_paper_cases.py, test_closed_loop.py).
 """
 
@@ -18,8 +21,15 @@ import pytest
 
 from ssmr_common.params import ParameterError
 from ssmr_control import law
-from ssmr_control.law import accel_limit, law_compute, law_reset, turn_capped, turn_command
-from ssmr_control.law_types import ALIGNING, IDLE, law_consts
+from ssmr_control.law import (
+    accel_limit,
+    law_compute,
+    law_reset,
+    stepwise,
+    turn_capped,
+    turn_command,
+)
+from ssmr_control.law_types import ALIGNING, APPROACHING, HOLDING, IDLE, TURNING, law_consts
 from ssmr_control.params import ControllerParams
 from ssmr_study import closed_loop
 from ssmr_study.experiment import load_params, simulate
@@ -130,27 +140,52 @@ def test_turn_command_is_a_rest_to_rest_turn_within_the_limits(err):
         assert len(omegas) * T < 0.6 * abs(err) / (c.acc_w * law._REVERSAL)
 
 
-def test_under_nav2s_limits_the_aligning_turn_runs_at_them():
-    # From (0, 1, 0) the goal at the origin lies 90 degrees off: a quarter turn first.
+def test_the_law_goes_in_steps_only_where_turns_are_capped_and_it_holds():
+    ctrl, _ = load_params([MINI])
+    assert not stepwise(law_consts(ctrl))  # minitracker.yaml's own accel_max: the law's sweeps
+    steps = {"initial_rotation_tolerance": 0.12, "goal_tolerance": [0.005, 0.005],
+             "reengage_tolerance": [0.048, 0.05]}
+    assert stepwise(_consts(**steps))
+    assert not stepwise(_consts(**{**steps, "goal_tolerance": [0.0, 0.0],
+                                   "reengage_tolerance": [0.0, 0.0]}))  # no hold
+    assert not stepwise(_consts(**{**steps, "initial_rotation_tolerance": 0.0}))
+    assert not stepwise(_consts(**{**steps, "accel_max": [2.5, 0.0]}))
+
+
+def test_under_nav2s_limits_the_law_goes_in_steps_at_them():
+    # From (0, 1, 0) the goal at the origin lies 90 degrees off: a quarter turn first, the
+    # drive onto the goal, then a quarter turn in place to its heading.
     ctrl, sim = _limited((0.0, 1.0, 0.0), 2.5, 3.2)
     res = simulate(ctrl, sim, 25.0)
     t, mode = res.column("t"), res.column("mode")
+    X, Y = res.column("X"), res.column("Y")
+    first = [int(np.argmax(mode == m)) for m in (ALIGNING, APPROACHING, TURNING, HOLDING)]
+    assert mode[0] == ALIGNING and first == sorted(first) and all(mode[first] == (2, 3, 5, 1))
     aligning = t[mode == ALIGNING]
-    assert aligning.size > 0 and mode[0] == ALIGNING
     # Speeding up at 3.2 rad/s^2 and braking at half of it, a quarter turn is within the
-    # 0.06 rad where the approach takes over after 1.44 s (1.40 measured); held to
+    # 0.06 rad where the approach takes over after 1.44 s (1.46 measured); held to
     # 3.2 x 0.15 = 0.48 rad/s, the law's turn took 3.26 s.
     assert aligning[-1] - aligning[0] <= 1.6
+    # The last turn starts on the goal (goal_tolerance 5 mm, on the pose the law was given)
+    # and ends within 1.72 s, the time of a quarter turn at the same profile, plus the
+    # 1 cm / 0.01 rad settling; a turn in place leaves the robot where it is.
+    turning = np.nonzero(mode == TURNING)[0]
+    assert np.hypot(X[turning[0]], Y[turning[0]]) <= 0.0075
+    assert t[turning[-1]] - t[turning[0]] <= 2.0
+    assert np.ptp(X[turning]) <= 0.002 and np.ptp(Y[turning]) <= 0.002
     m = res.metrics
     assert m["final_position_error"] <= 0.01 and m["final_heading_error"] <= 0.01, m
+    assert m["settle_time"] <= 7.0, m  # 1.44 s turn, 1 m at v_max 0.3 m/s, 1.7 s turn: 6.6 s
 
 
+@pytest.mark.parametrize("limits", [(1.0, 6.0), (2.5, 3.2)])
 @pytest.mark.parametrize("told", [1.0, 1.2])
-def test_back_from_a_push_within_5_s_under_1_and_6(told):
-    """A 0.2 m sideways push of the robot at rest on its goal, under 1 m/s^2 and 6 rad/s^2:
-    back within 1 cm and 0.01 rad within 5 s, and there to the end (the drive back is held
-    to what the limits stop within ``_REVERSAL_V``: at 0.15 s, 5.4 s)."""
-    ctrl, sim = _limited((0.0, 0.0, 0.0), 1.0, 6.0, told)
+def test_back_from_a_push_within_5_s(limits, told):
+    """A 0.2 m sideways push of the robot at rest on its goal, under 1 m/s^2 and 6 rad/s^2
+    and under Nav2's 2.5 m/s^2 and 3.2 rad/s^2: back within 1 cm and 0.01 rad within 5 s,
+    and there to the end (in steps: a quarter turn, 0.2 m, a quarter turn: 3.2-4.0 s; before
+    them the last turn was the law's, held to 0.48 rad/s under 2.5/3.2: 6.4-7.3 s)."""
+    ctrl, sim = _limited((0.0, 0.0, 0.0), *limits, told)
     assert ctrl.goal == (0.0, 0.0, 0.0)
     push_at = 2.0
     res = simulate(ctrl, sim, push_at + 8.0, pushes=((push_at, 0.0, 0.2),))

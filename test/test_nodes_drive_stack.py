@@ -1,8 +1,9 @@
 """Over DDS, lock-step, config/minitracker.yaml: the nodes agree with the core (issue 19).
 
 * with Nav2's velocity-smoother limits (2.5 m/s^2, 3.2 rad/s^2) in the simulator and the
-  same ``accel_max`` in the controller, the robot ends holding within 1 cm and 0.01 rad,
-  and no command changed by more than ``a T`` from one sample to the next;
+  same ``accel_max`` in the controller, the robot goes in the core's steps (its last turn in
+  mode ``turning``) and ends holding within 1 cm and 0.01 rad, and no command changed by
+  more than ``a T`` from one sample to the next;
 * behind 50 ms of command delay and 20 ms of odometry delay, with ``latency: 0.07``, a run
   from a start of bench_robustness.py ends holding at the goal;
 * with ``mass: 1.6`` the robot cannot move: the controller ends in mode ``failed``,
@@ -15,7 +16,7 @@ import math
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 from ssmr_control.controller_node import STATE_FIELDS
-from ssmr_control.law_types import FAILED, HOLDING
+from ssmr_control.law_types import FAILED, HOLDING, TURNING
 
 from conftest import ROOT
 from rosproc import run_lockstep_nodes
@@ -31,7 +32,8 @@ def _run(ros_env, tmp_path, duration, ctrl_args, sim_args, extra_topics=None, du
 
 
 def test_acceleration_limits_lockstep_ends_holding_within_the_tolerances(ros_env, tmp_path):
-    # Settles at 10.9 s offline (the last turn in place, at the 0.15 s braking cap).
+    # Settles at 5.3 s offline: the approach onto the goal, then a turn in place (10.8 s with
+    # the law's own last turn, held to the 0.15 s braking cap).
     cap = _run(ros_env, tmp_path, 16.0, ["-p", f"accel_max:=[{A_V}, {A_W}]"],
                ["-p", "initial_pose:=[-0.8, 0.4, 2.6]",
                 "-p", f"linear_max_acceleration:={A_V}",
@@ -41,6 +43,8 @@ def test_acceleration_limits_lockstep_ends_holding_within_the_tolerances(ros_env
     assert math.hypot(last.position.x, last.position.y) <= 0.01
     assert abs(2.0 * math.atan2(q.z, q.w)) <= 0.01
     data = [m.data for m in cap.msgs["controller_state"]]
+    modes = [d[MODE] for d in data]
+    assert TURNING in modes and modes.index(TURNING) < modes.index(HOLDING)
     tail = data[-100:]
     assert all(d[MODE] == HOLDING for d in tail), [d[MODE] for d in tail]
     assert all(d[V_X] == 0.0 and d[OMEGA] == 0.0 for d in tail)
