@@ -318,7 +318,7 @@ def braking_limits(c: LawConsts, s: LawState, X: float, Y: float, x1: float, psi
                      c.a2, c.p01, c.p02, c.xi01, c.xi02, c.scaling, v_max, omega_max,
                      c.sampled, c.z3_bandwidth, c.from_error, c.deadband, c.rotation_tol,
                      c.holds, c.tol_xy, c.tol_yaw, c.re_xy, c.re_yaw, c.acc_v, c.acc_w,
-                     c.prog_d, c.prog_t, c.lat)
+                     c.prog_d, c.prog_t, c.lat, c.plain)
 
 
 @jitable
@@ -355,6 +355,16 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
     """The command for the pose ``(X, Y, theta)`` (odom frame) at state ``s``; ``prev`` is the
     last sample's command. ``period`` is the hold time expected for this command (only the
     sampled-data law uses it; <= 0: unknown, the paper's law as sampled)."""
+    if c.plain:  # the paper's law: none of the extensions' checks can apply
+        return _law(c, s, prev, X, Y, theta, period)
+    return _extended(c, s, prev, X, Y, theta, period)
+
+
+@jitable
+def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
+              period: float) -> tuple[LawState, Command]:
+    """:func:`law_compute` with the extensions before the law (a call of its own, so that
+    the paper's law inlines only the law into the loop: 7 % of its time)."""
     if c.lat > 0.0:
         X, Y, theta = ahead(X, Y, theta, prev.v_x, prev.omega, c.lat)
     if s.mode == FAILED:

@@ -59,6 +59,7 @@ class LawConsts(NamedTuple):
     prog_d: float  # progress_distance (m)
     prog_t: float  # progress_timeout (s), 0 = no progress check
     lat: float  # latency (s), 0 = none
+    plain: bool  # none of the extensions that act before the law: law_compute is (21)-(52)
 
 
 class LawState(NamedTuple):
@@ -135,4 +136,6 @@ def law_consts(p: ControllerParams) -> LawConsts:
         float(p.initial_rotation_tolerance), bool(p.holds), float(p.goal_tolerance[0]),
         float(p.goal_tolerance[1]), float(p.reengage_tolerance[0]),
         float(p.reengage_tolerance[1]), float(p.accel_max[0]), float(p.accel_max[1]),
-        float(p.progress_distance), float(p.progress_timeout), float(p.latency))
+        float(p.progress_distance), float(p.progress_timeout), float(p.latency),
+        not (p.latency > 0.0 or p.holds or p.psi0_from_error
+             or p.initial_rotation_tolerance > 0.0 or p.progress_timeout > 0.0))

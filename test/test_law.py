@@ -106,3 +106,29 @@ def test_heading_error_is_unwrapped_across_pi():
     b = stab.compute(1.0, 0.0, -3.1).theta_err  # same as 3.183: crossed the cut
     assert a == pytest.approx(0.1)
     assert b == pytest.approx(2 * math.pi - 3.1 - 3.0)
+
+
+EXTENSIONS = [{"latency": 0.02}, {"goal_tolerance": [0.005, 0.005],
+                                  "reengage_tolerance": [0.05, 0.05]},
+              {"psi0_from_error": True}, {"initial_rotation_tolerance": 0.1},
+              {"progress_timeout": 3.0}]
+
+
+@pytest.mark.parametrize("ext", [{}] + EXTENSIONS)
+def test_the_paper_laws_fast_path_is_taken_only_without_the_extensions(ext):
+    """law_compute goes straight to the law (21)-(52) where no extension acts before it, and
+    that path is the full one's sample for sample, to the bit."""
+    from ssmr_control import law
+    from ssmr_control.law_types import IDLE, law_consts
+
+    c = law_consts(ControllerParams(**ext))
+    assert c.plain == (not ext)
+    rng = random.Random(3)
+    s, cmd = law.law_reset(c), IDLE
+    for _ in range(50):
+        X, Y, th = rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3)
+        fast = law.law_compute(c, s, cmd, X, Y, th, 0.01)
+        full = law._extended(c, s, cmd, X, Y, th, 0.01)
+        assert fast == full
+        s, cmd = fast
+        s = law.law_advance(s, 0.01)
