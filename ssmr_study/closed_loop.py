@@ -41,6 +41,13 @@ from ssmr_sim.driver import (
 )
 from ssmr_sim.params import SimParams
 from ssmr_sim.plant import PlantConsts, PlantVec
+from ssmr_study.metrics import (
+    metric_command,
+    metric_end,
+    metric_mark,
+    metric_odometry,
+    metric_start,
+)
 
 #: The columns of a row (ground truth at the odometry time, then the sample's output).
 COLUMNS = (
@@ -101,8 +108,31 @@ def run_law_py(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: 
                pushes: Any, rows: Any) -> Any:
     """:func:`run` for the stabilizer, on its functions: fills ``rows`` (``n + 1`` by
     ``len(COLUMNS)``) and returns it. ``pushes``: ``(m, 3)`` rows ``(t, dx, dy)``, by time."""
+    return _loop(lc, ls, cmd, dc, pc, ds, ps, queue, hist, noise, n, pushes, rows, False,
+                 (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), np.empty(0))[0]
+
+
+def run_law_measured_py(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts,
+                        pc: PlantConsts, ds: DriverVec, ps: PlantVec, queue: Any, hist: Any,
+                        noise: Any, n: int, pushes: Any, rows: Any, mc: Any) -> Any:
+    """:func:`run_law_py`, and the numbers of :func:`ssmr_study.metrics.table_values` of its
+    rows, taken row by row as they are written (the same steps, so the same numbers to the
+    bit, without a second pass over 3 MB of rows). ``mc``: ``(gx, gy, gth, eps1, bound, a,
+    b, rest_window, marked)``."""
+    return _loop(lc, ls, cmd, dc, pc, ds, ps, queue, hist, noise, n, pushes, rows, True, mc,
+                 np.empty(n))
+
+
+@jit.jitable(inline=True)  # into the two loops above, each with its own constant measure
+def _loop(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: PlantConsts,
+          ds: DriverVec, ps: PlantVec, queue: Any, hist: Any, noise: Any, n: int, pushes: Any,
+          rows: Any, measure: bool, mc: Any, dts: Any) -> Any:
+    """The closed loop of :func:`run_law_py`; with ``measure`` the metrics too (``dts``:
+    ``n`` floats of room for the periods)."""
     T = dc.odom_period
     j = 0
+    acc = metric_start()
+    start = n * T - mc[7]  # the rest window: the last rest_window s of commands
     for k in range(n + 1):
         t = k * T
         while j < len(pushes) and pushes[j, 0] <= t + _EPS:
@@ -129,6 +159,15 @@ def run_law_py(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: 
         r[18] = cmd.u_omega
         r[19] = cmd.tau_s
         r[20] = cmd.mode
+        if measure:
+            w = 0.0
+            if k < n:
+                w = (k + 1) * T - t  # the next row's t less this one's
+                dts[k] = w
+            acc = metric_odometry(acc, k, r[1], r[2], r[3], r[5], r[6], k == n, w, mc[0],
+                                  mc[1], mc[2], mc[3], mc[4], mc[5], mc[6])
+            acc = metric_command(acc, t, r[7], r[8], start)
+            acc = metric_mark(acc, k, r[20], mc[8])
         if k == n:
             break
         ls = law_advance(ls, T)
@@ -138,7 +177,9 @@ def run_law_py(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: 
         else:
             ds = driver_command(dc, ds, queue, t, cmd.v_x, cmd.omega)
             ds, ps = driver_advance(dc, pc, ds, ps, queue, hist, (k + 1) * T)
-    return rows
+    if measure:
+        return rows, metric_end(acc, n + 1, rows[n, 5], rows[n, 6], mc[5], mc[6], dts)
+    return rows, metric_end(acc, 1, 0.0, 0.0, mc[5], mc[6], dts)  # no metrics: no median
 
 
 _compiled: dict[str, Any] = {}
@@ -149,12 +190,29 @@ def run_law(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | N
     """``n`` odometry periods of the stabilizer on the simulated robot, through the
     compiled loop (interpreted when numba is off): the rows of :func:`run`, as an array
     (``rows`` if given: at least ``n + 1`` rows of float64, filled and returned sliced)."""
-    fn = _compiled.get("run_law_call")
+    return _run_law(ctrl, sim, n, odom_rate, pushes, rows, None)[0]
+
+
+def run_law_measured(ctrl: ControllerParams, sim: SimParams, n: int,
+                     odom_rate: float | None, pushes: tuple[Push, ...], rows: np.ndarray | None,
+                     mc: tuple[float, ...]) -> tuple[np.ndarray, tuple]:
+    """:func:`run_law` and the numbers of :func:`ssmr_study.metrics.table_values` of its rows
+    for the metric constants ``mc`` (``gx, gy, gth, eps1, bound, a, b, rest_window,
+    marked``), taken in the loop as the rows are written."""
+    return _run_law(ctrl, sim, n, odom_rate, pushes, rows, mc)
+
+
+def _run_law(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | None,
+             pushes: tuple[Push, ...], rows: np.ndarray | None,
+             mc: tuple[float, ...] | None) -> tuple[np.ndarray, tuple]:
+    key = "run_law" if mc is None else "run_law_measured"
+    fn = _compiled.get(key + "_call")
     if fn is None:
         # No zero test before each division (the parameters' ranges exclude a zero divisor):
         # 4 % of the loop's time.
-        _compiled["run_law"] = jit.compile_fast(run_law_py, error_model="numpy", nogil=True)
-        fn = _compiled["run_law_call"] = jit.direct(_compiled["run_law"])
+        _compiled[key] = jit.compile_fast(run_law_py if mc is None else run_law_measured_py,
+                                          error_model="numpy", nogil=True)
+        fn = _compiled[key + "_call"] = jit.direct(_compiled[key])
     s = driver_setup(sim, n + 1, odom_rate=odom_rate)
     lc, ls = _law_start(ctrl)
     push = np.array(sorted(pushes), dtype=np.float64).reshape(-1, 3) if pushes else _NO_PUSH
@@ -162,7 +220,9 @@ def run_law(ctrl: ControllerParams, sim: SimParams, n: int, odom_rate: float | N
         rows = np.empty((n + 1, len(COLUMNS)), dtype=np.float64)
     else:
         rows = rows[:n + 1]
-    return fn(lc, ls, IDLE, *s, n, push, rows)
+    if mc is None:
+        return fn(lc, ls, IDLE, *s, n, push, rows), ()
+    return fn(lc, ls, IDLE, *s, n, push, rows, mc)
 
 
 _NO_PUSH = np.empty((0, 3), dtype=np.float64)  # every run without a push: nothing in it to change

@@ -33,7 +33,7 @@ from ssmr_control.params import ControllerParams, check_progress_timeout
 from ssmr_sim.params import SimParams
 
 from . import closed_loop
-from .metrics import RunData, compute_table_metrics
+from .metrics import RunData, compute_table_metrics, metric_consts, table_metrics
 from .plot_process import PlotError, PlotProcess, take
 from .runparams import BaseParams, parse_assignment
 
@@ -90,8 +90,32 @@ def simulate(ctrl: ControllerParams, sim: SimParams, duration: float,
     thread's reusable buffer (:func:`~ssmr_study.closed_loop.scratch_rows`): ``data`` is
     valid until the next such run (a sweep's runs, which keep the metrics).
     """
+    rate, n, compiled = _loop_plan(ctrl, sim, duration, control_rate, compiled)
+    if controller is None and compiled and jit.enabled():
+        # The metrics taken in the loop as it writes the rows (the same numbers as measure()'s
+        # pass over them, without reading 3 MB of rows again: 0.5 ms of a 3.6 ms paper run).
+        mc = metric_consts(ctrl.goal, epsilon=ctrl.epsilon, k2=ctrl.k2, a=sim.a, b=sim.b,
+                           failed=FAILED)
+        data, values = closed_loop.run_law_measured(
+            ctrl, sim, n, rate, pushes, closed_loop.scratch_rows(n + 1) if scratch else None,
+            mc)
+        return Result(data, table_metrics(values, data, COLUMNS, mc[4], ctrl.gamma, rate),
+                      ctrl, sim, rate)
     return measure(run_loop(ctrl, sim, duration, control_rate, controller, pushes,
                             compiled, scratch))
+
+
+def _loop_plan(ctrl: ControllerParams, sim: SimParams, duration: float,
+               control_rate: float | None, compiled: bool | None) -> tuple[float, int, bool]:
+    """``(rate, n, compiled)`` of a run: the control rate, its periods, and whether the
+    compiled loop runs it (``compiled=None``: see :func:`simulate`)."""
+    rate = float(control_rate) if control_rate is not None else sim.odom_rate
+    check_progress_timeout(ctrl.progress_timeout, 1.0 / rate)
+    n = int(round(duration * rate))
+    if compiled is None:
+        steps = n * max(1, round(sim.step_rate / rate))
+        compiled = jit.active() or steps >= AUTO_COMPILE_STEPS
+    return rate, n, bool(compiled)
 
 
 def run_loop(ctrl: ControllerParams, sim: SimParams, duration: float,
@@ -100,12 +124,7 @@ def run_loop(ctrl: ControllerParams, sim: SimParams, duration: float,
              scratch: bool = False) -> Result:
     """:func:`simulate` without the metrics (``metrics`` empty; :func:`measure` them): the
     command line sends the rows to the plot's process before it computes them."""
-    rate = float(control_rate) if control_rate is not None else sim.odom_rate
-    check_progress_timeout(ctrl.progress_timeout, 1.0 / rate)
-    n = int(round(duration * rate))
-    if compiled is None:
-        steps = n * max(1, round(sim.step_rate / rate))
-        compiled = jit.active() or steps >= AUTO_COMPILE_STEPS
+    rate, n, compiled = _loop_plan(ctrl, sim, duration, control_rate, compiled)
     if controller is None and compiled and jit.enabled():
         data = closed_loop.run_law(ctrl, sim, n, rate, pushes,
                                    closed_loop.scratch_rows(n + 1) if scratch else None)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -80,6 +80,121 @@ def settle_time(t: np.ndarray, err: np.ndarray, bound: float) -> float | None:
     return None if last + 1 >= len(t) else float(t[last + 1])
 
 
+class MetricAcc(NamedTuple):
+    """:func:`metric_values` part way through its samples (:func:`metric_start`)."""
+
+    head_from: int  # index from which the heading error stays within eps1
+    pos_from: int  # the same for the position error and the bound
+    dist0: float
+    max_dist: float
+    path: float
+    max_vy: float
+    out_time: float  # time with x_ICR outside [-a, b] (the last sample's weight apart)
+    total_time: float
+    head: float  # the last sample's heading and position errors
+    dist: float
+    rest_vx: float
+    rest_w: float
+    n_rest: int
+    max_vxw: float
+    max_vx: float
+    max_w: float
+    first: int  # the first marked sample, -1: none
+    px: float  # the last sample's position (the path's next step)
+    py: float
+
+
+@jitable
+def metric_start() -> MetricAcc:
+    return MetricAcc(0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0.0,
+                     -1, 0.0, 0.0)
+
+
+@jitable(inline=True)  # once per sample: in the table's pass and in the compiled closed loop
+def metric_odometry(acc: MetricAcc, k: int, X: float, Y: float, theta: float, v_y: float,
+                    omega: float, last: bool, w: float, gx: float, gy: float, gth: float,
+                    eps1: float, bound: float, a: float, b: float) -> MetricAcc:
+    """``acc`` with odometry sample ``k``; ``w`` the time to the next (unless ``last``)."""
+    dx = X - gx
+    dy = Y - gy
+    dist = math.sqrt(dx * dx + dy * dy)
+    head = heading_err(theta, gth)
+    dist0 = acc.dist0
+    max_dist = acc.max_dist
+    if k == 0:
+        dist0 = dist
+        max_dist = dist
+    elif dist > max_dist:
+        max_dist = dist
+    head_from = k + 1 if head > eps1 else acc.head_from
+    pos_from = k + 1 if dist > bound else acc.pos_from
+    path = acc.path
+    if k > 0:
+        sx = X - acc.px
+        sy = Y - acc.py
+        path += math.sqrt(sx * sx + sy * sy)
+    vy = abs(v_y)
+    max_vy = vy if vy > acc.max_vy else acc.max_vy
+    total_time = acc.total_time
+    out_time = acc.out_time
+    if not last:
+        total_time += w
+        if icr_outside(v_y, omega, a, b):
+            out_time += w
+    return MetricAcc(head_from, pos_from, dist0, max_dist, path, max_vy, out_time, total_time,
+                     head, dist, acc.rest_vx, acc.rest_w, acc.n_rest, acc.max_vxw, acc.max_vx,
+                     acc.max_w, acc.first, X, Y)
+
+
+@jitable(inline=True)
+def metric_command(acc: MetricAcc, t: float, v_x: float, omega: float,
+                   start: float) -> MetricAcc:
+    """``acc`` with the command sent at ``t``; ``start``: where the rest window begins."""
+    cv = abs(v_x)
+    cw = abs(omega)
+    cvw = abs(v_x * omega)
+    max_vx = cv if cv > acc.max_vx else acc.max_vx
+    max_w = cw if cw > acc.max_w else acc.max_w
+    max_vxw = cvw if cvw > acc.max_vxw else acc.max_vxw
+    rest_vx, rest_w, n_rest = acc.rest_vx, acc.rest_w, acc.n_rest
+    if t >= start:
+        rest_vx += cv
+        rest_w += cw
+        n_rest += 1
+    return MetricAcc(acc.head_from, acc.pos_from, acc.dist0, acc.max_dist, acc.path,
+                     acc.max_vy, acc.out_time, acc.total_time, acc.head, acc.dist, rest_vx,
+                     rest_w, n_rest, max_vxw, max_vx, max_w, acc.first, acc.px, acc.py)
+
+
+@jitable(inline=True)
+def metric_mark(acc: MetricAcc, k: int, mark: float, marked: float) -> MetricAcc:
+    """``acc`` with sample ``k``'s mark (the first one equal to ``marked`` is kept)."""
+    if acc.first >= 0 or mark != marked:
+        return acc
+    return MetricAcc(acc.head_from, acc.pos_from, acc.dist0, acc.max_dist, acc.path,
+                     acc.max_vy, acc.out_time, acc.total_time, acc.head, acc.dist,
+                     acc.rest_vx, acc.rest_w, acc.n_rest, acc.max_vxw, acc.max_vx, acc.max_w,
+                     k, acc.px, acc.py)
+
+
+@jitable
+def metric_end(acc: MetricAcc, n: int, v_y: float, omega: float, a: float, b: float,
+               dts: Any) -> tuple[float, float, int, int, float, float, float, float, float,
+                                  int, float, float, float, float, float, int]:
+    """The numbers of :func:`metric_values` from ``acc`` after ``n`` odometry samples (at
+    least one); ``v_y``, ``omega``: the last one's; ``dts``: the ``n - 1`` periods, whose
+    median the last sample weighs."""
+    w = np.median(dts) if n >= 2 else 1.0
+    total_time = acc.total_time + w
+    out_time = acc.out_time
+    if icr_outside(v_y, omega, a, b):
+        out_time += w
+    return (acc.head, acc.dist, acc.head_from if acc.head_from < n else -1,
+            acc.pos_from if acc.pos_from < n else -1, acc.dist0, acc.max_dist, acc.path,
+            acc.rest_vx, acc.rest_w, acc.n_rest, acc.max_vxw, acc.max_vx, acc.max_w,
+            acc.max_vy, out_time / total_time if total_time > 0.0 else math.nan, acc.first)
+
+
 @jitable
 def metric_values(t: Any, X: Any, Y: Any, theta: Any, v_y: Any, omega: Any, cmd_t: Any,
                   cmd_v_x: Any, cmd_omega: Any, gx: float, gy: float, gth: float,
@@ -96,82 +211,30 @@ def metric_values(t: Any, X: Any, Y: Any, theta: Any, v_y: Any, omega: Any, cmd_
     max |v_y|, the fraction of the time with x_ICR outside [-a, b], the first index k with
     mark[k] == marked (-1: none; ``mark`` may be empty))``. Each sample weighs the time until
     the next; the last the median of those. The odometry, the commands and ``mark`` are read
-    in the same pass (a table's rows are read once), each sum in sample order. Plain
-    arithmetic only (no hypot, sums in order): compiled or not, the same numbers to the bit.
+    in the same pass (a table's rows are read once), each sum in sample order, sample by
+    sample through :class:`MetricAcc` (the compiled closed loop takes the same steps as it
+    records its rows). Plain arithmetic only (no hypot, sums in order): compiled or not, the
+    same numbers to the bit.
     """
     n = len(t)
     m = len(cmd_t)
     n_mark = len(mark)
     dts = np.empty(max(n - 1, 0))  # each sample's weight, the last one's apart
-    head_from = 0
-    pos_from = 0
-    dist0 = 0.0
-    max_dist = 0.0
-    path = 0.0
-    max_vy = 0.0
-    out_time = 0.0
-    total_time = 0.0
-    head = 0.0
-    dist = 0.0
-    rest_vx = 0.0
-    rest_w = 0.0
-    n_rest = 0
-    max_vxw = 0.0
-    max_vx = 0.0
-    max_w = 0.0
     start = cmd_t[m - 1] - rest_window if m > 0 else 0.0
-    first = -1
+    acc = metric_start()
     for k in range(max(n, m, n_mark)):
         if k < n:
-            dx = X[k] - gx
-            dy = Y[k] - gy
-            dist = math.sqrt(dx * dx + dy * dy)
-            head = heading_err(theta[k], gth)
-            if k == 0:
-                dist0 = dist
-                max_dist = dist
-            elif dist > max_dist:
-                max_dist = dist
-            if head > eps1:
-                head_from = k + 1
-            if dist > bound:
-                pos_from = k + 1
-            if k > 0:
-                sx = X[k] - X[k - 1]
-                sy = Y[k] - Y[k - 1]
-                path += math.sqrt(sx * sx + sy * sy)
-            vy = abs(v_y[k])
-            if vy > max_vy:
-                max_vy = vy
+            w = 0.0
             if k + 1 < n:
                 w = t[k + 1] - t[k]
                 dts[k] = w
-                total_time += w
-                if icr_outside(v_y[k], omega[k], a, b):
-                    out_time += w
+            acc = metric_odometry(acc, k, X[k], Y[k], theta[k], v_y[k], omega[k], k + 1 >= n,
+                                  w, gx, gy, gth, eps1, bound, a, b)
         if k < m:
-            cv = abs(cmd_v_x[k])
-            cw = abs(cmd_omega[k])
-            cvw = abs(cmd_v_x[k] * cmd_omega[k])
-            if cv > max_vx:
-                max_vx = cv
-            if cw > max_w:
-                max_w = cw
-            if cvw > max_vxw:
-                max_vxw = cvw
-            if cmd_t[k] >= start:
-                rest_vx += cv
-                rest_w += cw
-                n_rest += 1
-        if first < 0 and k < n_mark and mark[k] == marked:
-            first = k
-    w = np.median(dts) if n >= 2 else 1.0
-    total_time += w
-    if icr_outside(v_y[n - 1], omega[n - 1], a, b):
-        out_time += w
-    return (head, dist, head_from if head_from < n else -1, pos_from if pos_from < n else -1,
-            dist0, max_dist, path, rest_vx, rest_w, n_rest, max_vxw, max_vx, max_w, max_vy,
-            out_time / total_time if total_time > 0.0 else math.nan, first)
+            acc = metric_command(acc, cmd_t[k], cmd_v_x[k], cmd_omega[k], start)
+        if k < n_mark:
+            acc = metric_mark(acc, k, mark[k], marked)
+    return metric_end(acc, n, v_y[n - 1], omega[n - 1], a, b, dts)
 
 
 @jitable
@@ -255,13 +318,30 @@ def compute_table_metrics(
         hit = np.nonzero(c["mode"] == failed)[0]
         first = int(hit[0]) if hit.size else -1
     else:
-        gx, gy, gth = goal
-        bound = position_bound(epsilon, k2)
-        values = fn(rows, cols, float(gx), float(gy), float(gth), float(epsilon[0]),
-                    float(bound), float(a), float(b), REST_WINDOW, float(failed))
-        first = values[-1]
-        m = _as_dict(values, rows[:, cols[0]], len(rows), bound, float(rows[-1, cols[8]]),
-                     gamma, control_rate)
+        mc = metric_consts(goal, epsilon=epsilon, k2=k2, a=a, b=b, failed=failed)
+        return table_metrics(fn(rows, cols, *mc), rows, columns, mc[4], gamma, control_rate)
+    m["failed"] = first >= 0
+    m["failed_at"] = float(rows[first, cols[0]]) if first >= 0 else None
+    return m
+
+
+def metric_consts(goal: tuple[float, float, float], *, epsilon, k2: float, a: float, b: float,
+                  failed: int) -> tuple[float, ...]:
+    """The constants of :func:`table_values` after ``rows, cols`` (and of the compiled
+    closed loop's metrics): ``gx, gy, gth, eps1, bound, a, b, rest_window, marked``."""
+    gx, gy, gth = goal
+    return (float(gx), float(gy), float(gth), float(epsilon[0]),
+            float(position_bound(epsilon, k2)), float(a), float(b), REST_WINDOW, float(failed))
+
+
+def table_metrics(values: tuple, rows: np.ndarray, columns: tuple[str, ...], bound: float,
+                  gamma: float, control_rate: float | None) -> dict[str, Any]:
+    """The metrics' dict of :func:`table_values`' numbers for ``rows`` (named by
+    ``columns``), ``failed`` and ``failed_at`` included (:func:`compute_table_metrics`)."""
+    cols = _table_columns(tuple(columns))
+    first = values[-1]
+    m = _as_dict(values, rows[:, cols[0]], len(rows), bound, float(rows[-1, cols[8]]), gamma,
+                 control_rate)
     m["failed"] = first >= 0
     m["failed_at"] = float(rows[first, cols[0]]) if first >= 0 else None
     return m

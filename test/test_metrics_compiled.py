@@ -1,10 +1,12 @@
 """The metrics compiled and interpreted: the same numbers to the bit.
 
-``simulate()`` computes its metrics in one compiled call over the rows when numba is active
-(``metrics.table_values``), and interpreted otherwise (``compute_metrics`` on Python floats,
+``simulate()`` computes its metrics in the compiled closed loop as it writes the rows when
+numba is active (``closed_loop.run_law_measured``), ``measure()`` in one compiled call over
+the rows (``metrics.table_values``), and interpreted otherwise (``compute_metrics`` on Python floats,
 the mode column searched by numpy); a bag report runs ``compute_metrics`` on its own arrays,
 whose commands need not share the odometry's time base. Both paths come from one source,
-``metric_values``; these tests hold them equal, ``failed`` and ``failed_at`` included.
+``metric_values`` (its steps, ``metric_odometry``, ``metric_command``, ``metric_mark``, are
+what the loop takes); these tests hold them equal, ``failed`` and ``failed_at`` included.
 """
 
 import json
@@ -17,7 +19,7 @@ from test_jit import _python
 from ssmr_common import jit
 from ssmr_control.law_types import FAILED
 from ssmr_study import metrics
-from ssmr_study.experiment import COLUMNS, load_params, simulate
+from ssmr_study.experiment import COLUMNS, load_params, measure, run_loop, simulate
 
 from conftest import ROOT
 
@@ -51,7 +53,7 @@ def test_simulate_metrics_compiled_equal_the_pure_python_ones():
     for files, over, dur, rate in CASES:
         ctrl, sim = load_params(files, over)
         res = simulate(ctrl, sim, dur, rate)
-        assert metrics._compiled.get("table_values") is not None  # the compiled path ran
+        assert "run_law_measured" in metrics_loop_keys()  # the compiled path ran
         got.append(res.metrics)
     assert got[1]["failed"] and got[1]["failed_at"] is not None  # the case meant to fail
     assert not got[0]["failed"] and got[0]["failed_at"] is None
@@ -111,3 +113,21 @@ def test_table_metrics_are_compute_metrics_of_the_same_rows():
                                         k2=ctrl.k2, gamma=ctrl.gamma, a=sim.a, b=sim.b,
                                         control_rate=sim.odom_rate, failed=FAILED)
     assert json.dumps(got) == json.dumps(want) == json.dumps(res.metrics)
+
+
+@needs_numba
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_the_loops_metrics_are_the_table_pass_to_the_bit(case):
+    files, over, duration, rate = CASES[case]
+    ctrl, sim = load_params(files, over)
+    fused = simulate(ctrl, sim, duration, rate)  # the metrics taken in the loop
+    table = measure(run_loop(ctrl, sim, duration, rate))  # one pass over the rows
+    assert np.array_equal(fused.data, table.data)
+    assert json.dumps(fused.metrics, sort_keys=True) == json.dumps(table.metrics, sort_keys=True)
+    assert metrics._compiled.get("table_values") is not None  # measure()'s compiled pass
+
+
+def metrics_loop_keys():
+    from ssmr_study import closed_loop
+
+    return closed_loop._compiled.keys()
