@@ -364,7 +364,8 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
 def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
               period: float) -> tuple[LawState, Command]:
     """:func:`law_compute` with the extensions before the law (a call of its own, so that
-    the paper's law inlines only the law into the loop: 7 % of its time)."""
+    the paper's law inlines only the law into the loop: ``run_law`` 76 % -> 80 % of C's speed,
+    bench/README.md)."""
     if c.lat > 0.0:
         X, Y, theta = ahead(X, Y, theta, prev.v_x, prev.omega, c.lat)
     if s.mode == FAILED:

@@ -184,7 +184,8 @@ def test_back_from_a_push_within_5_s(limits, told):
     """A 0.2 m sideways push of the robot at rest on its goal, under 1 m/s^2 and 6 rad/s^2
     and under Nav2's 2.5 m/s^2 and 3.2 rad/s^2: back within 1 cm and 0.01 rad within 5 s,
     and there to the end (in steps: a quarter turn, 0.2 m, a quarter turn: 3.2-4.0 s; before
-    them the last turn was the law's, held to 0.48 rad/s under 2.5/3.2: 6.4-7.3 s)."""
+    them the last turn was the law's, held to 0.48 rad/s under 2.5/3.2: 6.2-7.4 s in
+    bench_robustness.py's push runs)."""
     ctrl, sim = _limited((0.0, 0.0, 0.0), *limits, told)
     assert ctrl.goal == (0.0, 0.0, 0.0)
     push_at = 2.0
