@@ -308,18 +308,17 @@ def compute_table_metrics(
     to the bit, in one compiled call when numba is active (:func:`table_values`)."""
     cols = _table_columns(tuple(columns))
     fn = _compiled_fn("table_values", table_values)
-    if fn is table_values:  # interpreted: on Python floats (compute_metrics)
-        c = {name: rows[:, i] for name, i in zip(TABLE_COLUMNS, cols)}
-        run = RunData(c["t"], c["X"], c["Y"], c["theta"], rows[:, columns.index("v_x")],
-                      c["v_y"], c["omega"], c["t"], c["cmd_v_x"], c["cmd_omega"],
-                      float(c["tau_s"][-1]))
-        m = compute_metrics(run, goal, epsilon=epsilon, k2=k2, gamma=gamma, a=a, b=b,
-                            control_rate=control_rate)
-        hit = np.nonzero(c["mode"] == failed)[0]
-        first = int(hit[0]) if hit.size else -1
-    else:
+    if fn is not table_values:
         mc = metric_consts(goal, epsilon=epsilon, k2=k2, a=a, b=b, failed=failed)
         return table_metrics(fn(rows, cols, *mc), rows, columns, mc[4], gamma, control_rate)
+    # Interpreted: on Python floats (compute_metrics).
+    c = {name: rows[:, i] for name, i in zip(TABLE_COLUMNS, cols)}
+    run = RunData(c["t"], c["X"], c["Y"], c["theta"], rows[:, columns.index("v_x")], c["v_y"],
+                  c["omega"], c["t"], c["cmd_v_x"], c["cmd_omega"], float(c["tau_s"][-1]))
+    m = compute_metrics(run, goal, epsilon=epsilon, k2=k2, gamma=gamma, a=a, b=b,
+                        control_rate=control_rate)
+    hit = np.nonzero(c["mode"] == failed)[0]
+    first = int(hit[0]) if hit.size else -1
     m["failed"] = first >= 0
     m["failed_at"] = float(rows[first, cols[0]]) if first >= 0 else None
     return m
