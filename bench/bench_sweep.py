@@ -4,11 +4,13 @@
 All in one run, against a baseline measured in the same run:
 
 1. Serial baseline: the sweep's runs (``--runs`` grid points of the paper's Gamma = 8 case,
-   ``--duration`` s each at 2 kHz) one after the other in this process, through the task
-   function itself (``run_batch``, no Dask, no table), after a warm-up (numba's start-up is
-   paid once per process), before, between and after the Dask passes: the fastest counts
-   (the machine is shared: one pass varied by up to 2x), every pass is reported. And the
-   same loop in 2 plain processes at once (forked, no Dask): what 2 workers could reach here.
+   ``--duration`` s each at 2 kHz) one after the other in this process, as ``ssmr_sweep
+   --workers 0`` runs them (``run_sweep`` in process: the same check of every point and the
+   same table, no Dask), after a warm-up (numba's start-up is paid once per process),
+   before, between and after the Dask passes: the fastest counts (the machine is shared: one
+   pass varied by up to 2x), every pass is reported. Also the task function alone
+   (``run_batch``: no check, no table), for scale. And the same serial sweep in 2 plain
+   processes at once (forked, no Dask): what 2 workers could reach here.
 2. The same sweep by ``run_sweep`` (table written as runs finish) on an embedded LocalCluster
    of 1 and of 2 worker processes, the fastest of ``--repeats`` passes: runs/s, ratio to
    serial, scaling 2 vs 1; on 2 workers also with one run per task (``--batch 1``) against
@@ -68,12 +70,18 @@ def plan_of(n_runs: int, duration: float) -> Plan:
                 duration=duration)
 
 
-def serial(plan: Plan) -> dict:
-    pts = plan.points()
-    c0, t0 = time.process_time(), time.perf_counter()
-    rows = run_batch(run_point, plan.base, plan.fixed, pts, plan.duration, plan.control_rate)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    assert all(r["error"] is None for r in rows)
+def serial(plan: Plan, bare: bool = False) -> dict:
+    """The sweep in this process, ``--workers 0`` (``bare``: the task function alone)."""
+    with tempfile.TemporaryDirectory() as d:
+        c0, t0 = time.process_time(), time.perf_counter()
+        if bare:
+            rows = run_batch(run_point, plan.base, plan.fixed, plan.points(), plan.duration,
+                             plan.control_rate)
+        else:
+            rows = run_sweep(plan, Path(d), run_point, cluster=InProcess(),
+                             progress=False).rows
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    assert len(rows) == plan.size() and all(r["error"] is None for r in rows)
     return {"runs": len(rows), "wall_s": wall, "cpu_s": cpu, "runs_per_s": len(rows) / wall,
             "ms_per_run": 1e3 * wall / len(rows), "cpu_ms_per_run": 1e3 * cpu / len(rows),
             "cores_used": cpu / wall}
@@ -424,12 +432,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.big:
         res["big"] = big_sweep(args.big, 10.0)
     after = serial(plan)
+    bare = serial(plan, bare=True)
     # The fastest serial pass is the baseline, as the fastest pass of each Dask sweep counts:
     # on this shared machine one pass of the same loop varies by up to 25 %.
     passes = [*cserials, *between, after]
     base = max(p["runs_per_s"] for p in passes)
     cpu_base = min(p["cpu_ms_per_run"] for p in passes)
-    res["serial"] = {"before": before, "after": after, "between": between,
+    res["serial"] = {"before": before, "after": after, "between": between, "bare": bare,
                      "runs_per_s_all": [p["runs_per_s"] for p in passes], "runs_per_s": base,
                      "cpu_ms_per_run": cpu_base}
     ceiling["ratio_to_serial"] = ceiling["runs_per_s"] / base
@@ -487,6 +496,8 @@ def show(r: dict) -> None:
           f"{max(s['before']['cores_used'], s['after']['cores_used']):7.2f}"
           f"{1.0:9.2f}  passes {', '.join(f'{x:.0f}' for x in s['runs_per_s_all'])}"
           f" (the fastest counts); {s['cpu_ms_per_run']:.1f} ms CPU per run")
+    print(f"{'  the task function alone':34}{s['bare']['runs_per_s']:9.2f}"
+          f"{s['bare']['runs_per_s'] / s['runs_per_s']:10.2f}  run_batch: no check, no table")
     c = r["parallel_ceiling"]
     print(f"{'2 plain processes, no Dask':34}{c['runs_per_s']:9.2f}"
           f"{c['ratio_to_serial']:10.2f}{c['cores_used']:7.2f}"

@@ -114,13 +114,13 @@ def read_metadata(path: Path) -> dict[str, str]:
 class TableWriter:
     """Rows by key, kept in memory and written to ``path`` now and then (see module doc).
 
-    ``order`` sorts the rows of each write (a sweep: grid order), so a table's rows come in
-    the same order whatever order the runs finished in.
+    ``order`` (of a row's key) sorts the rows of each write (a sweep: grid order), so a
+    table's rows come in the same order whatever order the runs finished in.
     """
 
     def __init__(self, path: Path, rows: Iterable[Mapping[str, Any]] = (), *,
                  key: Callable[[Mapping[str, Any]], str],
-                 order: Callable[[Mapping[str, Any]], Any] | None = None,
+                 order: Callable[[str], Any] | None = None,
                  metadata: Mapping[str, str] | None = None, interval: float = 2.0,
                  tail: Sequence[str] = ()) -> None:
         self.path = path
@@ -132,7 +132,7 @@ class TableWriter:
         self.rows: dict[str, Mapping[str, Any]] = {key(r): r for r in rows}
         # Each row's place in ``order``, computed once (a sweep's order is a JSON key: sorting
         # a table of 10 000 rows by it took 60 ms a write).
-        self._rank: dict[str, Any] = ({k: order(r) for k, r in self.rows.items()}
+        self._rank: dict[str, Any] = ({k: order(k) for k in self.rows}
                                       if order is not None else {})
         self._dirty = False
         self._last = time.monotonic()
@@ -155,7 +155,7 @@ class TableWriter:
             k = self.key(r)
             self.rows[k] = r
             if self.order is not None:
-                self._rank[k] = self.order(r)
+                self._rank[k] = self.order(k)
             self._dirty = True
         # A rewrite costs O(table): never more than ~5 % of the time, whatever the size.
         if self._dirty and time.monotonic() - self._last >= max(self.interval,

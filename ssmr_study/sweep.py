@@ -47,13 +47,15 @@ MAX_BATCH = 128
 #: the runs left over ``TAIL_SPLIT`` times the workers, at most :data:`MAX_BATCH`. Large
 #: tasks while much is left (few tasks, little overhead), small ones at the end, so a worker
 #: slowed by another program does not leave the others idle behind its last task
-#: (bench/README.md).
-TAIL_SPLIT = 4
+#: (bench/README.md). 2, not 4: half the tasks (1000 runs on 2 workers: 15, not 29), each
+#: costing the client's process several ms of the same two cores.
+TAIL_SPLIT = 2
 #: The fixed auto size (:func:`auto_batch`, the tuner's) leaves this many tasks per worker at
 #: least; the guided sizes fall no lower than it, nor than :data:`MIN_BATCH` (a task of one
-#: 10 s paper run is two thirds overhead).
+#: 10 s paper run is two thirds overhead; one of 16 is about 55 ms of work, the most that
+#: the last task can leave a worker idle).
 TASKS_PER_WORKER = 16
-MIN_BATCH = 8
+MIN_BATCH = 16
 #: Columns that close every row, after the swept parameters and the metrics.
 TAIL = ("converged", "error")
 
@@ -462,7 +464,7 @@ def open_table(plan: Plan, out: Path, fmt: str = "parquet", overwrite: bool = Fa
     order = {plan.key(p): i for i, p in enumerate(plan.points())}
     n = len(order)
     writer = TableWriter(path, rows, key=plan.key, tail=TAIL,
-                         order=lambda r: order.get(plan.key(r), n),
+                         order=lambda k: order.get(k, n),
                          metadata={"ssmr_sweep": json.dumps(ident)}, interval=interval)
     if not path.exists() or overwrite:
         writer.flush(force=True)  # the table exists, readable, before the first run
