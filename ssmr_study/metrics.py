@@ -318,10 +318,7 @@ def compute_table_metrics(
     m = compute_metrics(run, goal, epsilon=epsilon, k2=k2, gamma=gamma, a=a, b=b,
                         control_rate=control_rate)
     hit = np.nonzero(c["mode"] == failed)[0]
-    first = int(hit[0]) if hit.size else -1
-    m["failed"] = first >= 0
-    m["failed_at"] = float(rows[first, cols[0]]) if first >= 0 else None
-    return m
+    return _with_failed(m, int(hit[0]) if hit.size else -1, c["t"])
 
 
 def metric_consts(goal: tuple[float, float, float], *, epsilon, k2: float, a: float, b: float,
@@ -338,11 +335,15 @@ def table_metrics(values: tuple, rows: np.ndarray, columns: tuple[str, ...], bou
     """The metrics' dict of :func:`table_values`' numbers for ``rows`` (named by
     ``columns``), ``failed`` and ``failed_at`` included (:func:`compute_table_metrics`)."""
     cols = _table_columns(tuple(columns))
-    first = values[-1]
-    m = _as_dict(values, rows[:, cols[0]], len(rows), bound, float(rows[-1, cols[8]]), gamma,
-                 control_rate)
+    t = rows[:, cols[0]]
+    m = _as_dict(values, t, len(rows), bound, float(rows[-1, cols[8]]), gamma, control_rate)
+    return _with_failed(m, values[-1], t)
+
+
+def _with_failed(m: dict[str, Any], first: int, t: np.ndarray) -> dict[str, Any]:
+    """``m`` with ``failed`` and ``failed_at`` (the time of row ``first``; -1: none)."""
     m["failed"] = first >= 0
-    m["failed_at"] = float(rows[first, cols[0]]) if first >= 0 else None
+    m["failed_at"] = float(t[first]) if first >= 0 else None
     return m
 
 
