@@ -86,7 +86,7 @@ from .law_types import (
 )
 from .oscillator import rotate, schedule
 from .sampled import plan_sampled
-from .transform import to_robot, to_x
+from .transform import to_robot, to_x, to_x_at
 
 _SPENT = math.log(10.0)  # alpha tau past which the schedule (44) is within 10 % of its start
 _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a spent oscillator
@@ -355,19 +355,29 @@ def law_compute(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, th
     """The command for the pose ``(X, Y, theta)`` (odom frame) at state ``s``; ``prev`` is the
     last sample's command. ``period`` is the hold time expected for this command (only the
     sampled-data law uses it; <= 0: unknown, the paper's law as sampled)."""
+    return law_compute_at(c, s, prev, X, Y, theta, math.cos(theta), math.sin(theta), period)
+
+
+@jitable(inline=True)  # see law_compute
+def law_compute_at(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
+                   cth: float, sth: float, period: float) -> tuple[LawState, Command]:
+    """:func:`law_compute` with ``cth = cos(theta)``, ``sth = sin(theta)`` given: the offline
+    loop computes them once for the law's (21) and the plant's step from the same pose (C's
+    compiler finds that, numba does not: a ``sincos`` a sample, bench/README.md)."""
     if c.plain:  # the paper's law: none of the extensions' checks can apply
-        return _law(c, s, prev, X, Y, theta, period)
-    return _extended(c, s, prev, X, Y, theta, period)
+        return _law(c, s, prev, X, Y, theta, cth, sth, period)
+    return _extended(c, s, prev, X, Y, theta, cth, sth, period)
 
 
 @jitable
 def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
-              period: float) -> tuple[LawState, Command]:
+              cth: float, sth: float, period: float) -> tuple[LawState, Command]:
     """:func:`law_compute` with the extensions before the law (a call of its own, so that
     the paper's law inlines only the law into the loop: ``run_law`` 76 % -> 80 % of C's speed,
     bench/README.md)."""
     if c.lat > 0.0:
         X, Y, theta = ahead(X, Y, theta, prev.v_x, prev.omega, c.lat)
+        cth, sth = math.cos(theta), math.sin(theta)
     if s.mode == FAILED:
         if prev.v_x != 0.0 or prev.omega != 0.0:  # still braking: it stops where it stops
             s = _failed_at(s, X, Y, theta)
@@ -392,7 +402,7 @@ def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, thet
     if (not s.fresh and c.from_error and (s.mode == TRACKING or s.mode == APPROACHING)
             and (math.hypot(X - s.lgx, Y - s.lgy)
                  > _ASTRAY * (s.g20 + c.e2) + approach_radius(c)
-                 or (s.mode == APPROACHING and _passed(c, prev, X, Y, theta)))):
+                 or (s.mode == APPROACHING and _passed(c, prev, X, Y, cth, sth)))):
         # Astray: farther from the leg's goal than twice the reach fitted at its start
         # (psi2(0) >= |x2(0)|), or an approach driving away from the goal it passed: the plan
         # no longer describes the robot (noise or a slide drove it off while the scaling had
@@ -434,8 +444,8 @@ def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, thet
         if s.mode == FAILED:
             return _hold(c, s, prev, period, FAILED)
     if s.mode == TURNING or (s.mode == ALIGNING and turn_capped(c)):
-        return _turn(c, s, prev, X, Y, theta, period)
-    return _law(c, s, prev, X, Y, theta, period)
+        return _turn(c, s, prev, X, Y, theta, cth, sth, period)
+    return _law(c, s, prev, X, Y, theta, cth, sth, period)
 
 
 @jitable
@@ -480,14 +490,14 @@ def turn_command(c: LawConsts, prev: Command, err: float,
 
 @jitable
 def _turn(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
-          period: float) -> tuple[LawState, Command]:
+          cth: float, sth: float, period: float) -> tuple[LawState, Command]:
     """The aligning turn under ``accel_max``: a pure rotation to the leg's heading at the
     limits (:func:`turn_command`) rather than the law's sweep, which the braking caps of
     :func:`braking_limits` would hold to ``a_omega _REVERSAL``; the oscillator stands still
     (the approach is fitted afresh when the turn ends)."""
     th_err = wrap(theta - s.lgth)
     v, w = turn_command(c, prev, -th_err, period)
-    x1, x2, x3, _ = to_x(X, Y, theta, th_err, s.lgx, s.lgy)  # (21)-(22), for the record
+    x1, x2, x3, _ = to_x_at(X, Y, cth, sth, th_err, s.lgx, s.lgy)  # (21)-(22), for the record
     held = LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, 0.0, 0.0, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t,
                     s.fx, s.fy, s.fth)
@@ -497,10 +507,10 @@ def _turn(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: f
 
 
 @jitable
-def _passed(c: LawConsts, prev: Command, X: float, Y: float, theta: float) -> bool:
+def _passed(c: LawConsts, prev: Command, X: float, Y: float, cth: float, sth: float) -> bool:
     """Driving away from a goal it has passed by more than the approach radius (the goal
     behind the way the last command drives)."""
-    ahead_of = (c.gx - X) * math.cos(theta) + (c.gy - Y) * math.sin(theta)  # goal, body x
+    ahead_of = (c.gx - X) * cth + (c.gy - Y) * sth  # goal, body x (cth, sth: the heading's)
     r = approach_radius(c)
     return (prev.v_x > 0.0 and ahead_of < -r) or (prev.v_x < 0.0 and ahead_of > r)
 
@@ -582,7 +592,7 @@ def _hold(c: LawConsts, s: LawState, prev: Command, period: float,
 
 @jitable(inline=True)  # once per step, large NamedTuples: see ssmr_common.jit
 def _law(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
-         period: float) -> tuple[LawState, Command]:
+         cth: float, sth: float, period: float) -> tuple[LawState, Command]:
     """(21)-(33), (44), (47)-(52) at state ``s``, toward the state's goal."""
     # theta~ is kept continuous across the +-pi cut of the measured heading.
     if s.has_th:
@@ -590,7 +600,7 @@ def _law(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: fl
     else:
         th_err = wrap(theta - s.lgth)
 
-    x1, x2, x3, w = to_x(X, Y, theta, th_err, s.lgx, s.lgy)  # (21)-(22)
+    x1, x2, x3, w = to_x_at(X, Y, cth, sth, th_err, s.lgx, s.lgy)  # (21)-(22)
 
     tau = s.tau
     psi1, dpsi1 = schedule(tau, s.g10, c.a1, c.e1)  # (44), d psi / d tau_s

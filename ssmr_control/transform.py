@@ -16,8 +16,14 @@ from ssmr_common.jit import jitable
 def to_x(X: float, Y: float, theta: float, theta_err: float,
          goal_x: float, goal_y: float) -> tuple[float, float, float, float]:
     """(21)-(22): ``(x1, x2, x3, w)`` of the pose; ``theta_err`` is theta~ (unwrapped)."""
-    c = math.cos(theta)
-    s = math.sin(theta)
+    return to_x_at(X, Y, math.cos(theta), math.sin(theta), theta_err, goal_x, goal_y)
+
+
+@jitable
+def to_x_at(X: float, Y: float, c: float, s: float, theta_err: float,
+            goal_x: float, goal_y: float) -> tuple[float, float, float, float]:
+    """:func:`to_x` with the heading's ``c = cos(theta)``, ``s = sin(theta)`` given (a caller
+    that needs them too computes them once)."""
     ex = X - goal_x
     ey = Y - goal_y
     x2 = c * ex + s * ey

@@ -59,7 +59,7 @@ from .plant import (
     PlantConsts,
     PlantState,
     PlantVec,
-    kinematic_step,
+    kinematic_step_at,
 )
 
 _EPS = 1e-9  # s: times closer than this are equal (grid arithmetic)
@@ -185,7 +185,18 @@ def plant_step(pc: PlantConsts, ps: PlantVec, v_x: float, omega: float, dt: floa
     """One step of either plant (``pc.model``) with ``(v_x, omega)`` held over ``dt``."""
     if pc.model == MODEL_DYNAMIC:
         return dynamic_step(pc, ps, v_x, omega, dt)
-    X, Y, theta, v_y = kinematic_step(pc, ps.X, ps.Y, ps.theta, ps.v_y, v_x, omega, dt)
+    return plant_step_at(pc, ps, math.cos(ps.theta), math.sin(ps.theta), v_x, omega, dt)
+
+
+@jitable(inline=True)  # see plant_step
+def plant_step_at(pc: PlantConsts, ps: PlantVec, cth: float, sth: float, v_x: float,
+                  omega: float, dt: float) -> PlantVec:
+    """:func:`plant_step` with ``cth = cos(ps.theta)``, ``sth = sin(ps.theta)`` given (the
+    kinematic plant's first piece starts from them; the dynamic plant takes its own)."""
+    if pc.model == MODEL_DYNAMIC:
+        return dynamic_step(pc, ps, v_x, omega, dt)
+    X, Y, theta, v_y = kinematic_step_at(pc, ps.X, ps.Y, ps.theta, cth, sth, ps.v_y, v_x,
+                                         omega, dt)
     return PlantVec(X, Y, theta, v_x, v_y, omega, v_x, omega, ps.int_left, ps.int_right,
                     ps.tau_left, ps.tau_right, ps.work_in, ps.work_friction)
 

@@ -144,12 +144,18 @@ def pose_delta(theta: float, v_x: float, omega: float, d: float, v0: float,
     ``v_y(t) = v0 + acc t`` for ``0 <= t <= d``: ``e^{i theta} ((v_x + i v0) E0 + i acc E1)``,
     in real arithmetic.
     """
+    return pose_delta_at(math.cos(theta), math.sin(theta), v_x, omega, d, v0, acc)
+
+
+@jitable
+def pose_delta_at(c: float, s: float, v_x: float, omega: float, d: float, v0: float,
+                  acc: float) -> tuple[float, float]:
+    """:func:`pose_delta` with the starting heading's ``c = cos(theta)``, ``s = sin(theta)``
+    given."""
     C0, S0, C1, S1 = _cs(omega * d)
     dd = d * d
     re = d * (v_x * C0 - v0 * S0) - acc * dd * S1
     im = d * (v_x * S0 + v0 * C0) + acc * dd * C1
-    c = math.cos(theta)
-    s = math.sin(theta)
     return c * re - s * im, s * re + c * im
 
 
@@ -168,13 +174,27 @@ def kinematic_step(pc: PlantConsts, X: float, Y: float, theta: float, v_y: float
     Moreau or tanh: one implicit step of ``v_y``, taken linear over the step for the pose
     integral (trapezoidal in ``v_y``).
     """
+    return kinematic_step_at(pc, X, Y, theta, math.cos(theta), math.sin(theta), v_y, v_x,
+                             omega, dt)
+
+
+@jitable(inline=True)  # see kinematic_step
+def kinematic_step_at(pc: PlantConsts, X: float, Y: float, theta: float, cth: float,
+                      sth: float, v_y: float, v_x: float, omega: float,
+                      dt: float) -> tuple[float, float, float, float]:
+    """:func:`kinematic_step` with ``cth = cos(theta)``, ``sth = sin(theta)`` given: the
+    offline loop computes them once for the law's (21) and this step from the same pose."""
     dX = 0.0
     dY = 0.0
     if pc.law == LAW_EXACT:
         drive = -v_x * omega
         p1, f1, p2, f2 = axle_breakpoints(omega, pc.a, pc.b, pc.f_rear, pc.f_front)
-        v, t_left, i, more = v_y, dt, 0, True
-        d = v0 = acc = 0.0
+        # The first piece (there is always one) from the step's heading, the rest in turn.
+        d, v0, acc, v, t_left, i, more = coulomb_next(v_y, dt, 0, drive, p1, f1, p2, f2)
+        ex, ey = pose_delta_at(cth, sth, v_x, omega, d, v0, acc)
+        dX += ex
+        dY += ey
+        theta += omega * d
         while more:
             d, v0, acc, v, t_left, i, more = coulomb_next(v, t_left, i, drive, p1, f1, p2, f2)
             ex, ey = pose_delta(theta, v_x, omega, d, v0, acc)
@@ -188,7 +208,7 @@ def kinematic_step(pc: PlantConsts, X: float, Y: float, theta: float, v_y: float
         v_end = tanh_step(v_y, v_x, omega, dt, pc.a, pc.b, pc.f_rear, pc.f_front,
                           pc.tanh_slope)
     acc = (v_end - v_y) / dt
-    ex, ey = pose_delta(theta, v_x, omega, dt, v_y, acc)
+    ex, ey = pose_delta_at(cth, sth, v_x, omega, dt, v_y, acc)
     dX += ex
     dY += ey
     return X + dX, Y + dY, theta + omega * dt, v_y + acc * dt

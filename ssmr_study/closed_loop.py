@@ -17,13 +17,14 @@ is active, else :func:`run`.
 from __future__ import annotations
 
 import functools
+import math
 import threading
 from typing import Any
 
 import numpy as np
 
 from ssmr_common import jit
-from ssmr_control.law import law_advance, law_compute, law_reset
+from ssmr_control.law import law_advance, law_compute, law_compute_at, law_reset
 from ssmr_control.law_types import IDLE, Command, LawConsts, LawState, law_consts
 from ssmr_control.params import ControllerParams
 from ssmr_control.stabilizer import Stabilizer
@@ -38,6 +39,7 @@ from ssmr_sim.driver import (
     driver_odometry,
     driver_push,
     plant_step,
+    plant_step_at,
 )
 from ssmr_sim.params import SimParams
 from ssmr_sim.plant import PlantConsts, PlantVec
@@ -138,8 +140,12 @@ def _loop(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: Plant
         while j < len(pushes) and pushes[j, 0] <= t + _EPS:
             ds, ps = driver_push(dc, ds, ps, hist, pushes[j, 1], pushes[j, 2])
             j += 1
+        cth = sth = 0.0
         if dc.trivial:
-            ls, cmd = law_compute(lc, ls, cmd, ps.X, ps.Y, ps.theta, T)
+            # The law's (21) and the plant's first step start from the same pose: the
+            # heading's cos and sin once for both (C's compiler finds that; numba does not).
+            cth, sth = math.cos(ps.theta), math.sin(ps.theta)
+            ls, cmd = law_compute_at(lc, ls, cmd, ps.X, ps.Y, ps.theta, cth, sth, T)
         else:
             m = driver_odometry(dc, ds, hist, t, noise, NOISE_DRAWS * k)
             ls, cmd = law_compute(lc, ls, cmd, m.X, m.Y, m.theta, T)
@@ -172,7 +178,8 @@ def _loop(lc: LawConsts, ls: LawState, cmd: Command, dc: DriverConsts, pc: Plant
             break
         ls = law_advance(ls, T)
         if dc.trivial:
-            for _ in range(dc.substeps):
+            ps = plant_step_at(pc, ps, cth, sth, cmd.v_x, cmd.omega, dc.dt)  # substeps >= 1
+            for _ in range(dc.substeps - 1):
                 ps = plant_step(pc, ps, cmd.v_x, cmd.omega, dc.dt)
         else:
             ds = driver_command(dc, ds, queue, t, cmd.v_x, cmd.omega)

@@ -105,7 +105,7 @@ def test_reachable_follows_calls_across_modules():
     names = {f"{f.__module__}.{f.__name__}" for f in funcs}
     assert {"ssmr_sim.batch.run_driver_py", "ssmr_sim.driver.driver_advance",
             "ssmr_sim.driver.plant_step", "ssmr_sim.dynamic.dynamic_step",
-            "ssmr_sim.dynamic.contact", "ssmr_sim.plant.kinematic_step",
+            "ssmr_sim.dynamic.contact", "ssmr_sim.plant.kinematic_step_at",
             "ssmr_sim.plant._cs", "ssmr_sim.friction.coulomb_next",
             "ssmr_sim.friction.moreau_step", "ssmr_sim.friction.tanh_step"} <= names
     assert others["ssmr_sim.driver._EPS"] == 1e-9

@@ -128,7 +128,7 @@ def test_the_paper_laws_fast_path_is_taken_only_without_the_extensions(ext):
     for _ in range(50):
         X, Y, th = rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3)
         fast = law.law_compute(c, s, cmd, X, Y, th, 0.01)
-        full = law._extended(c, s, cmd, X, Y, th, 0.01)
+        full = law._extended(c, s, cmd, X, Y, th, math.cos(th), math.sin(th), 0.01)
         assert fast == full
         s, cmd = fast
         s = law.law_advance(s, 0.01)
