@@ -93,6 +93,7 @@ _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a sp
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
 _ASTRAY = 2.0  # times the fitted reach psi2(0): a leg whose robot is farther off restarts
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
+_MOVING_ALLOWANCE = 3.0  # progress_timeouts of moving, the error not below its best: FAILED
 _REVERSAL = 0.15  # s: under accel_max, turn rates the limits stop within this (braking_limits)
 _REVERSAL_V = 0.25  # s: the same for v_x (braking_limits)
 _APPROACH_SHARE = 0.25  # of accel_max's linear limit that the approach brakes with (braking_limits)
@@ -106,7 +107,7 @@ def law_reset(c: LawConsts) -> LawState:
     a time jump); with ``psi0_from_error`` or the initial rotation, fitted at the next sample."""
     return LawState(c.xi01, c.xi02, 0.0, 0.0, 0.0, False, 0.0, 1.0, c.p01, c.p02, c.gx, c.gy,
                     c.gth, TRACKING, c.from_error or c.rotation_tol > 0.0, 0, 0.0, 0.0, -1.0,
-                    0.0, 0.0, 0.0)
+                    -1.0, 0.0, 0.0, 0.0)
 
 
 @jitable
@@ -115,18 +116,19 @@ def law_advance(s: LawState, T: float) -> LawState:
     if T <= 0.0:
         return s
     xi1, xi2 = rotate(s.xi1, s.xi2, s.rate * T)  # (29)
-    p_t = s.p_t + T if s.p_t >= 0.0 else s.p_t
+    p_t, p_e = (s.p_t + T, s.p_e + T) if s.p_t >= 0.0 else (s.p_t, s.p_e)
     return LawState(xi1, xi2, s.tau + s.dtau * T,
                     s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10, s.g20, s.lgx, s.lgy,
-                    s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, p_t, s.fx, s.fy, s.fth)
+                    s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, p_t, p_e, s.fx, s.fy,
+                    s.fth)
 
 
 @jitable
 def _with(s: LawState, mode: int, lgx: float, lgy: float, lgth: float, fresh: bool,
           outside: int) -> LawState:
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
-                    s.g20, lgx, lgy, lgth, mode, fresh, outside, s.p_d, s.p_y, s.p_t, s.fx, s.fy,
-                    s.fth)
+                    s.g20, lgx, lgy, lgth, mode, fresh, outside, s.p_d, s.p_y, s.p_t, s.p_e, s.fx,
+                    s.fy, s.fth)
 
 
 @jitable
@@ -152,7 +154,8 @@ def _fit(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawStat
             xi1, xi2 = c.xi01, c.xi02
         g10, g20 = psi1 - c.e1, psi2 - c.e2
     return LawState(xi1, xi2, 0.0, 0.0, s.th_prev, False, s.rate, s.dtau, g10, g20, s.lgx,
-                    s.lgy, s.lgth, s.mode, s.fresh, 0, s.p_d, s.p_y, s.p_t, s.fx, s.fy, s.fth)
+                    s.lgy, s.lgth, s.mode, s.fresh, 0, s.p_d, s.p_y, s.p_t, s.p_e, s.fx, s.fy,
+                    s.fth)
 
 
 @jitable
@@ -500,7 +503,7 @@ def _turn(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: f
     x1, x2, x3, _ = to_x_at(X, Y, cth, sth, th_err, s.lgx, s.lgy)  # (21)-(22), for the record
     held = LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, 0.0, 0.0, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t,
-                    s.fx, s.fy, s.fth)
+                    s.p_e, s.fx, s.fy, s.fth)
     cmd = Command(v, w, v, w, abs(v * w) / c.gamma, 1.0, x1, x2, x3, x1, x2, x3, 0.0, 0.0,
                   s.xi1, s.xi2, 0.0, s.tau, th_err, 0.0, s.mode)
     return held, cmd
@@ -519,7 +522,7 @@ def _passed(c: LawConsts, prev: Command, X: float, Y: float, cth: float, sth: fl
 def _failed_at(s: LawState, X: float, Y: float, theta: float) -> LawState:
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y,
-                    s.p_t, X, Y, theta)
+                    s.p_t, s.p_e, X, Y, theta)
 
 
 @jitable
@@ -527,7 +530,7 @@ def _rearm(s: LawState) -> LawState:
     """A new leg (aligned, arrived): the progress check starts again from the next pose."""
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, 0.0, 0.0, -1.0,
-                    s.fx, s.fy, s.fth)
+                    -1.0, s.fx, s.fy, s.fth)
 
 
 @jitable
@@ -535,7 +538,7 @@ def _keep_progress(s: LawState, old: LawState) -> LawState:
     """``s`` with the progress check of ``old`` (a restart of the oscillator is no progress)."""
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, old.p_d, old.p_y,
-                    old.p_t, old.fx, old.fy, old.fth)
+                    old.p_t, old.p_e, old.fx, old.fy, old.fth)
 
 
 @jitable
@@ -547,32 +550,40 @@ def _progress(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> La
     ``progress_distance``, or the heading error to the leg's heading (the aligning turn's, else the
     goal's) by ``progress_distance / _PROGRESS_ARM`` rad (or by half their excess over the
     re-engage band, if less). None for ``progress_timeout``
-    (counted by :func:`law_advance`): mode FAILED, at this pose. Inside the re-engage band
-    (the hold's hysteresis) the check rests: there the final settling may take its time.
+    (counted by :func:`law_advance`): mode FAILED, at this pose. Moving counts for
+    ``_MOVING_ALLOWANCE`` timeouts at most without the error shrinking below its best since
+    the last such shrink: then FAILED too. Inside the re-engage band (the hold's hysteresis)
+    the check rests: there the final settling may take its time.
     """
     d = math.hypot(X - c.gx, Y - c.gy)
     yaw = abs(wrap(theta - s.lgth))
     near = c.holds and d <= c.re_xy and abs(wrap(theta - c.gth)) <= c.re_yaw
-    p_d, p_y, p_t, mode = s.p_d, s.p_y, s.p_t, s.mode
+    p_d, p_y, p_t, p_e, mode = s.p_d, s.p_y, s.p_t, s.p_e, s.mode
     # Near the band a full progress_distance may be more than is left: half the excess over
     # the band is progress too (a geometric settle), but never less than twice the goal
     # tolerance, which odometry noise alone does not fake.
     need_d = min(c.prog_d, max(0.5 * (p_d - c.re_xy), 2.0 * c.tol_xy))
     need_y = min(c.prog_d / _PROGRESS_ARM, max(0.5 * (p_y - c.re_yaw), 2.0 * c.tol_yaw))
     # Moving is progress too (Nav2's checker is on the pose alone): a robot that overshot
-    # or was thrown off is not stuck, and the law brings it back.
+    # or was thrown off is not stuck, and the law brings it back. For _MOVING_ALLOWANCE
+    # progress_timeouts at most without the error shrinking below its best: a robot that
+    # can drive but not turn (too heavy for its torque) shuttles about the goal for ever.
     moved = (math.hypot(X - s.fx, Y - s.fy) >= c.prog_d
              or abs(wrap(theta - s.fth)) >= c.prog_d / _PROGRESS_ARM)
     fx, fy, fth = s.fx, s.fy, s.fth
-    if (near or p_t < 0.0 or moved or d <= p_d - need_d or yaw <= p_y - need_y):
-        p_d, p_y, p_t = d, yaw, 0.0
+    if near or p_t < 0.0 or d <= p_d - need_d or yaw <= p_y - need_y:
+        p_d, p_y, p_t, p_e = d, yaw, 0.0, 0.0
         fx, fy, fth = X, Y, theta
-    elif p_t >= c.prog_t - 1e-9:
+    elif (p_e >= _MOVING_ALLOWANCE * c.prog_t - 1e-9
+          or (not moved and p_t >= c.prog_t - 1e-9)):
         mode = FAILED
         fx, fy, fth = X, Y, theta
+    elif moved:
+        p_t = 0.0  # the error's best (p_d, p_y) kept
+        fx, fy, fth = X, Y, theta
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
-                    s.g20, s.lgx, s.lgy, s.lgth, mode, s.fresh, s.outside, p_d, p_y, p_t, fx, fy,
-                    fth)
+                    s.g20, s.lgx, s.lgy, s.lgth, mode, s.fresh, s.outside, p_d, p_y, p_t, p_e, fx,
+                    fy, fth)
 
 
 @jitable
@@ -583,7 +594,7 @@ def _hold(c: LawConsts, s: LawState, prev: Command, period: float,
     v, w = ramp_down(c, prev, period)
     held = LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, 0.0, 0.0, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t,
-                    s.fx, s.fy, s.fth)
+                    s.p_e, s.fx, s.fy, s.fth)
     cmd = Command(v, w, 0.0, 0.0, 0.0, 1.0, prev.x1, prev.x2, prev.x3, prev.z1, prev.z2,
                   prev.z3, prev.psi1, prev.psi2, prev.xi1, prev.xi2, 0.0, prev.tau_s,
                   prev.theta_err, prev.z3_residual, mode)
@@ -655,8 +666,8 @@ def _law(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: fl
         dtau *= f
         rate *= f
     state = LawState(xi1, xi2, tau, th_err, theta, True, rate, dtau, s.g10, s.g20, s.lgx,
-                     s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t, s.fx, s.fy,
-                     s.fth)
+                     s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t, s.p_e, s.fx,
+                     s.fy, s.fth)
     cmd = Command(v_x, omega, v_nom, w_nom, sat, kappa, x1, x2, x3, z1, z2, z3, psi1, psi2,
                   xi1, xi2, u_omega, tau, th_err, residual, s.mode)
     return state, cmd

@@ -84,6 +84,7 @@ class LawState(NamedTuple):
     p_d: float  # progress check: distance to the goal at the last progress (m)
     p_y: float  # and the heading error to the leg's heading then (rad)
     p_t: float  # time since the last progress (s); < 0: not armed
+    p_e: float  # time since the error last shrank (s): moving alone is progress this long at most
     fx: float  # the pose where the check failed (the push that ends the failure is from it)
     fy: float
     fth: float

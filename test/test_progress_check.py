@@ -48,6 +48,32 @@ def test_a_robot_that_does_not_move_fails_after_the_timeout_and_a_push_restarts_
     assert s.mode != FAILED and (cmd.v_x, cmd.omega) != (0.0, 0.0)
 
 
+# bench_robustness.py's stuck row, scenario 14 (seed 19), noise seeds 0 and 2: the 1.6 kg
+# robot 5 cm from the goal and facing away from its heading drives, but cannot turn.
+GOAL_14 = [-0.020833474906525318, 0.1731921046190532, -0.10918413917722614]
+START_14 = [-0.07109606095394075, 0.1795250012218532, 3.080757369076702]
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_a_robot_that_drives_but_cannot_turn_fails_once_moving_stops_counting(seed):
+    """It shuttles about the goal, moving by more than progress_distance again and again
+    with the heading error unchanged: moving counts as progress for _MOVING_ALLOWANCE
+    timeouts at most (before that rule the check never fired here in 25 s)."""
+    from ssmr_control.law import _MOVING_ALLOWANCE
+
+    ctrl, sim = load_params([MINI], {"ssmr_sim.initial_pose": START_14, "ssmr_sim.seed": seed,
+                                     "ssmr_sim.mass": 1.6, "ssmr_controller.goal": GOAL_14})
+    res = simulate(ctrl, sim, 25.0)
+    m = res.metrics
+    assert m["failed"]
+    assert m["failed_at"] >= _MOVING_ALLOWANCE * ctrl.progress_timeout
+    assert m["path_length"] > 10 * ctrl.progress_distance  # it moved: the pose alone is not stuck
+    assert m["final_heading_error"] > 3.0  # and never turned
+    mode = res.data[:, COLUMNS.index("mode")]
+    assert mode[-1] == FAILED
+    assert res.column("cmd_v_x")[-1] == 0.0 and res.column("cmd_omega")[-1] == 0.0
+
+
 STARTS = [(0.0, 1.0, 0.0), (-0.8, 0.4, 2.6), (0.3, -0.2, 1.5), (1.2, -0.9, -2.0)]
 
 
