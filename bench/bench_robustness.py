@@ -233,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="4 goals, 1 noise seed (bench/run_all.py's modest run)")
     args = ap.parse_args(argv)
+    if "turn-drive-turn" not in args.controllers:  # every criterion is judged against it
+        ap.error("--controllers must include turn-drive-turn: the criteria are judged against"
+                 " its run of the same scenario")
     if args.quick:
         args.goals, args.seeds = 4, 1
     if args.plot is None:
