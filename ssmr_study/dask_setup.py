@@ -25,6 +25,11 @@ from typing import Any
 #: 2 s. Idle, the scheduler and one worker then take about 8 and 3 ms of CPU a second,
 #: against 45 and 25 with Dask's defaults.
 SWEEP_CONFIG: dict[str, Any] = {
+    # Dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536. Setting it turns off
+    # glibc's dynamic mmap threshold: each of a run's arrays above 128 KiB is then mapped
+    # afresh and its pages faulted in, which made a run on a worker cost more CPU than in
+    # process (bench/bench_sweep.py). Unset (None), a worker allocates as a plain process.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.profile.enabled": False,
     "distributed.scheduler.work-stealing": False,
     "distributed.admin.tick.interval": "1s",
@@ -34,9 +39,26 @@ SWEEP_CONFIG: dict[str, Any] = {
 
 
 def environment(config: dict[str, Any] = SWEEP_CONFIG) -> dict[str, str]:
-    """``config`` as Dask reads it from the environment (``DASK_A__B__C=value``)."""
-    return {"DASK_" + "__".join(k.upper().replace("-", "_").split(".")): str(v)
-            for k, v in config.items()}
+    """``config`` as Dask reads it from the environment (``DASK_A__B__C=value``).
+
+    Dask lower-cases the variable's name, so a key that is an environment variable's name
+    (``...pre-spawn-environ.MALLOC_TRIM_THRESHOLD_``) goes in its parent's value, a dict
+    literal that Dask merges into its defaults."""
+    env: dict[str, Any] = {}
+    for k, v in config.items():
+        *path, last = k.split(".")
+        if last != last.lower():
+            env.setdefault(tuple(path), {})[last] = v
+        else:
+            env[(*path, last)] = v
+
+    def text(v: Any) -> str:
+        if isinstance(v, dict):
+            return "{" + ", ".join(f'"{k}": {x!r}' for k, x in v.items()) + "}"
+        return str(v)
+
+    return {"DASK_" + "__".join(p.upper().replace("-", "_") for p in path): text(v)
+            for path, v in env.items()}
 
 
 def dask_setup(worker: Any) -> None:
@@ -45,5 +67,7 @@ def dask_setup(worker: Any) -> None:
 
 
 if __name__ == "__main__":
+    import shlex
+
     for name, value in environment().items():
-        print(f"export {name}={value}")
+        print(f"export {name}={shlex.quote(value)}")

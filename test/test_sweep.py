@@ -3,6 +3,7 @@ workers as processes, a worker killed, a sweep interrupted and resumed)."""
 
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -196,6 +197,11 @@ def test_local_cluster_with_two_workers_equals_the_serial_run(tmp_path, referenc
         assert cluster.cluster is not None  # embedded
         res = run_sweep(plan, tmp_path, run_point, cluster=cluster, batch=1, progress=False)
         assert len(set(cluster.client.run(os.getpid).values())) == 2
+        # The workers allocate as this process does (ssmr_study.dask_setup.SWEEP_CONFIG), and
+        # keep Dask's other settings of their environment.
+        env = cluster.client.run(lambda: {k: os.environ.get(k) for k in
+                                          ("MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS")})
+        assert list(env.values()) == [{"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": "1"}] * 2
     assert (res.total, res.ran, res.failed, res.interrupted) == (4, 4, [], False)
     assert rows_of(tmp_path) == reference["small"]
 
@@ -349,12 +355,20 @@ def test_the_sweep_settings_reach_dask_through_the_environment():
     out = subprocess.run(
         [sys.executable, "-m", "ssmr_study.dask_setup"], capture_output=True, text=True,
         check=True, cwd=ROOT).stdout
-    env = dict(line.removeprefix("export ").split("=", 1) for line in out.splitlines())
+    env = dict(shlex.split(line.removeprefix("export "))[0].split("=", 1)
+               for line in out.splitlines())
     assert env == environment()
     code = ("import json, dask, distributed; print(json.dumps({k: dask.config.get(k) for k in "
             f"{sorted(SWEEP_CONFIG)!r}}}))")
     got = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env={**os.environ, **env}).stdout
     assert json.loads(got) == SWEEP_CONFIG
+    # The nannies' environment of workers is merged into, not replaced: only the malloc
+    # setting is unset.
+    code = ("import json, dask, distributed; "
+            "print(json.dumps(dask.config.get('distributed.nanny.pre-spawn-environ')))")
+    spawn = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                      text=True, check=True, env={**os.environ, **env}).stdout)
+    assert spawn["MALLOC_TRIM_THRESHOLD_"] is None and spawn["OMP_NUM_THREADS"] == 1
     assert json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
                                      text=True, check=True).stdout) != SWEEP_CONFIG
