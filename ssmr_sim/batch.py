@@ -87,9 +87,10 @@ def driver_setup(sim: SimParams, messages: int, odom_rate: float | None = None, 
     else:
         queue, hist = np.zeros(nq), np.zeros(nh)
     ds = driver_start(dc, ps, hist)
-    noise = draw_noise(sim.seed, messages) if dc.noisy else []
-    if not lists:
-        noise = np.array(noise, dtype=np.float64)
+    if dc.noisy:
+        noise = draw_noise(sim.seed, messages, lists=lists)
+    else:
+        noise = [] if lists else np.empty(0)
     return DriverSetup(dc, pc, ds, ps, queue, hist, noise)
 
 

@@ -383,10 +383,65 @@ def driver_odometry(dc: DriverConsts, ds: DriverVec, hist: Any, t: float, noise:
     return Odometry(hist[k], X, Y, th, v, vy, w)
 
 
-def draw_noise(seed: int, messages: int) -> list[float]:
-    """The draws of ``messages`` odometry messages, as :class:`RobotDriver` makes them."""
-    g = random.Random(seed).gauss
-    return [g(0.0, 1.0) for _ in range(NOISE_DRAWS * messages)]
+_TWOPI = 2.0 * math.pi  # as random.py's TWOPI
+
+
+@jitable
+def gauss_from_uniforms(u: Any, out: Any) -> Any:
+    """``random.Random.gauss(0.0, 1.0)`` from the uniforms ``u`` its ``random()`` returns,
+    two draws a pair (the Box-Muller pair CPython computes: the cosine's draw, then the sine's
+    it keeps for the next call), in ``out`` (filled and returned; ``len(u)`` even)."""
+    for i in range(0, len(u) - 1, 2):
+        x2pi = u[i] * _TWOPI
+        g2rad = math.sqrt(-2.0 * math.log(1.0 - u[i + 1]))
+        out[i] = 0.0 + (math.cos(x2pi) * g2rad) * 1.0  # mu + z * sigma, a -0.0 as 0.0
+        out[i + 1] = 0.0 + (math.sin(x2pi) * g2rad) * 1.0
+    return out
+
+
+def mt_key(seed: int) -> list[int]:
+    """The key CPython's ``random.seed(int)`` gives MT19937's ``init_by_array``: the absolute
+    value's 32-bit words, least significant first (at least one)."""
+    n, words = abs(int(seed)), []
+    while True:
+        words.append(n & 0xFFFFFFFF)
+        n >>= 32
+        if not n:
+            return words
+
+
+def draw_noise(seed: int, messages: int, *, lists: bool = False) -> Any:
+    """The draws of ``messages`` odometry messages, as :class:`RobotDriver` makes them
+    (``random.Random(seed).gauss(0, 1)``, ``NOISE_DRAWS`` a message), the same to the bit
+    (tested), all at once: ``random()``'s uniforms from numpy's MT19937 seeded with the same
+    key (``RandomState`` given a list runs ``init_by_array``; its ``random_sample`` is
+    ``random()``'s 53-bit formula), then :func:`gauss_from_uniforms`, compiled when numba is
+    active here. A float64 array; ``lists``: a list. In Python, one ``gauss`` call a draw cost
+    a quarter of a compiled MiniTracker run (issue 20)."""
+    import numpy as np
+
+    n = NOISE_DRAWS * messages
+    u = np.random.RandomState(mt_key(seed)).random_sample(n + n % 2)
+    fn = _gauss_compiled()
+    if fn is not None and not lists:
+        return fn(u, np.empty_like(u))[:n]
+    out = gauss_from_uniforms(u.tolist(), [0.0] * len(u))[:n]  # numpy's scalars: 5x slower
+    return out if lists else np.array(out, dtype=np.float64)
+
+
+_GAUSS: list[Any] = []
+
+
+def _gauss_compiled() -> Any:
+    """:func:`gauss_from_uniforms` compiled, once numba is active in this process (a
+    compiled loop's set-up), else None (a plain-Python run need not load numba)."""
+    from ssmr_common import jit
+
+    if not jit.active():
+        return None
+    if not _GAUSS:
+        _GAUSS.append(jit.compile_fast(gauss_from_uniforms))
+    return _GAUSS[0]
 
 
 # -- the shell -------------------------------------------------------------------------------

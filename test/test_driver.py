@@ -87,6 +87,27 @@ def test_noise_is_gaussian_with_the_given_std_and_reproducible():
     assert a.odometry(0.0) == ma[0]  # reset re-seeds
 
 
+@pytest.mark.parametrize("seed", [0, 1, 7, 12345, 2**31 - 1])
+def test_the_offline_loops_noise_is_the_drivers_to_the_bit(seed):
+    """draw_noise (numpy's Mersenne Twister and a jitable Box-Muller) gives the draws of
+    ``random.Random(seed).gauss``, which RobotDriver makes one message at a time."""
+    import random
+
+    import numpy as np
+
+    from ssmr_common import jit
+    from ssmr_sim.driver import NOISE_DRAWS, draw_noise, mt_key
+
+    g = random.Random(seed).gauss
+    want = [g(0.0, 1.0) for _ in range(NOISE_DRAWS * 1001)]
+    assert draw_noise(seed, 1001, lists=True) == want
+    jit.enabled()  # compiled where numba is active
+    got = draw_noise(seed, 1001)
+    assert got.dtype == np.float64 and got.tolist() == want
+    assert draw_noise(seed, 0).tolist() == [] and draw_noise(seed, 0, lists=True) == []
+    assert mt_key(2**40 + 3) == [3, 2**8] and mt_key(-5) == [5] and mt_key(0) == [0]
+
+
 def test_encoders_dead_reckon_the_unicycle_and_miss_the_slip():
     # Kinematic plant, constant command with |v_x omega| < Gamma: the ICR sits on the front
     # axle (v_y = -b omega), so the true path has a smaller radius than the encoders think.
