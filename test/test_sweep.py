@@ -363,12 +363,12 @@ def test_the_sweep_settings_reach_dask_through_the_environment():
     got = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env={**os.environ, **env}).stdout
     assert json.loads(got) == SWEEP_CONFIG
-    # The nannies' environment of workers is merged into, not replaced: only the malloc
-    # setting is unset.
-    code = ("import json, dask, distributed; "
-            "print(json.dumps(dask.config.get('distributed.nanny.pre-spawn-environ')))")
-    spawn = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
-                                      text=True, check=True, env={**os.environ, **env}).stdout)
-    assert spawn["MALLOC_TRIM_THRESHOLD_"] is None and spawn["OMP_NUM_THREADS"] == 1
     assert json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
                                      text=True, check=True).stdout) != SWEEP_CONFIG
+    # The nannies' environment of workers is merged into, not replaced: only the malloc
+    # setting is unset.
+    spawn = ("import json, dask, distributed; "
+             "print(json.dumps(dask.config.get('distributed.nanny.pre-spawn-environ')))")
+    got = json.loads(subprocess.run([sys.executable, "-c", spawn], capture_output=True,
+                                    text=True, check=True, env={**os.environ, **env}).stdout)
+    assert got["MALLOC_TRIM_THRESHOLD_"] is None and got["OMP_NUM_THREADS"] == 1
