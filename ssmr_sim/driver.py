@@ -49,6 +49,7 @@ import random
 from dataclasses import replace
 from typing import Any, NamedTuple
 
+from ssmr_common import jit
 from ssmr_common.jit import jitable
 
 from .dynamic import DynamicPlant, dynamic_step
@@ -435,8 +436,6 @@ _GAUSS: list[Any] = []
 def _gauss_compiled() -> Any:
     """:func:`gauss_from_uniforms` compiled, once numba is active in this process (a
     compiled loop's set-up), else None (a plain-Python run need not load numba)."""
-    from ssmr_common import jit
-
     if not jit.active():
         return None
     if not _GAUSS:
