@@ -93,7 +93,7 @@ _PERSIST = 5  # samples z3 must stay outside twice its dead band to restart a sp
 _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
 _ASTRAY = 2.0  # times the fitted reach psi2(0): a leg whose robot is farther off restarts
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
-_MOVING_ALLOWANCE = 3.0  # progress_timeouts of moving, the error not below its best: FAILED
+MOVING_ALLOWANCE = 3.0  #: progress_timeouts of moving, the error not below its best: FAILED
 _REVERSAL = 0.15  # s: under accel_max, turn rates the limits stop within this (braking_limits)
 _REVERSAL_V = 0.25  # s: the same for v_x (braking_limits)
 _APPROACH_SHARE = 0.25  # of accel_max's linear limit that the approach brakes with (braking_limits)
@@ -551,7 +551,7 @@ def _progress(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> La
     goal's) by ``progress_distance / _PROGRESS_ARM`` rad (or by half their excess over the
     re-engage band, if less). None for ``progress_timeout``
     (counted by :func:`law_advance`): mode FAILED, at this pose. Moving counts for
-    ``_MOVING_ALLOWANCE`` timeouts at most without the error shrinking below its best since
+    ``MOVING_ALLOWANCE`` timeouts at most without the error shrinking below its best since
     the last such shrink: then FAILED too. Inside the re-engage band (the hold's hysteresis)
     the check rests: there the final settling may take its time.
     """
@@ -565,7 +565,7 @@ def _progress(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> La
     need_d = min(c.prog_d, max(0.5 * (p_d - c.re_xy), 2.0 * c.tol_xy))
     need_y = min(c.prog_d / _PROGRESS_ARM, max(0.5 * (p_y - c.re_yaw), 2.0 * c.tol_yaw))
     # Moving is progress too (Nav2's checker is on the pose alone): a robot that overshot
-    # or was thrown off is not stuck, and the law brings it back. For _MOVING_ALLOWANCE
+    # or was thrown off is not stuck, and the law brings it back. For MOVING_ALLOWANCE
     # progress_timeouts at most without the error shrinking below its best: a robot that
     # can drive but not turn (too heavy for its torque) shuttles about the goal for ever.
     moved = (math.hypot(X - s.fx, Y - s.fy) >= c.prog_d
@@ -574,7 +574,7 @@ def _progress(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> La
     if near or p_t < 0.0 or d <= p_d - need_d or yaw <= p_y - need_y:
         p_d, p_y, p_t, p_e = d, yaw, 0.0, 0.0
         fx, fy, fth = X, Y, theta
-    elif (p_e >= _MOVING_ALLOWANCE * c.prog_t - 1e-9
+    elif (p_e >= MOVING_ALLOWANCE * c.prog_t - 1e-9
           or (not moved and p_t >= c.prog_t - 1e-9)):
         mode = FAILED
         fx, fy, fth = X, Y, theta

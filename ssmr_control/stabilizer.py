@@ -16,7 +16,7 @@ rotation, z3 dead band, goal hold) are described in :mod:`ssmr_control.law`.
 
 from __future__ import annotations
 
-from .law import law_advance, law_compute, law_reset
+from .law import MOVING_ALLOWANCE, law_advance, law_compute, law_reset
 from .law_types import (
     ALIGNING,
     APPROACHING,
@@ -37,7 +37,9 @@ __all__ = ["ALIGNING", "APPROACHING", "FAILED", "HOLDING", "MODE_NAMES", "PROGRE
 
 #: Why the controller stopped in mode FAILED (``.format(params)``: the node's diagnostics).
 PROGRESS_FAILED = ("no progress: the error did not shrink by progress_distance ="
-                   " {0.progress_distance:g} m within progress_timeout = {0.progress_timeout:g} s"
+                   " {0.progress_distance:g} m within progress_timeout = {0.progress_timeout:g} s,"
+                   " or, while moving, not below its best within"
+                   f" {MOVING_ALLOWANCE:g} progress_timeouts"
                    " (blocked, stalled or too heavy for its torque): stopped until a new goal,"
                    " a reset or a push out of reengage_tolerance")
 

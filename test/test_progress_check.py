@@ -57,16 +57,16 @@ START_14 = [-0.07109606095394075, 0.1795250012218532, 3.080757369076702]
 @pytest.mark.parametrize("seed", [0, 2])
 def test_a_robot_that_drives_but_cannot_turn_fails_once_moving_stops_counting(seed):
     """It shuttles about the goal, moving by more than progress_distance again and again
-    with the heading error unchanged: moving counts as progress for _MOVING_ALLOWANCE
+    with the heading error unchanged: moving counts as progress for MOVING_ALLOWANCE
     timeouts at most (before that rule the check never fired here in 25 s)."""
-    from ssmr_control.law import _MOVING_ALLOWANCE
+    from ssmr_control.law import MOVING_ALLOWANCE
 
     ctrl, sim = load_params([MINI], {"ssmr_sim.initial_pose": START_14, "ssmr_sim.seed": seed,
                                      "ssmr_sim.mass": 1.6, "ssmr_controller.goal": GOAL_14})
     res = simulate(ctrl, sim, 25.0)
     m = res.metrics
     assert m["failed"]
-    assert m["failed_at"] >= _MOVING_ALLOWANCE * ctrl.progress_timeout
+    assert m["failed_at"] >= MOVING_ALLOWANCE * ctrl.progress_timeout
     assert m["path_length"] > 10 * ctrl.progress_distance  # it moved: the pose alone is not stuck
     assert m["final_heading_error"] > 3.0  # and never turned
     mode = res.data[:, COLUMNS.index("mode")]
