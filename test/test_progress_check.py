@@ -114,3 +114,16 @@ def test_off_by_default():
     c = law_consts(ControllerParams())
     assert c.prog_t == 0.0
     assert np.isfinite(c.prog_d)
+
+
+def test_the_diagnostics_reason_names_both_ways_to_fail():
+    """The text the node puts in /diagnostics names the settings of both failures: no
+    shrink within progress_timeout, and moving without a new best for MOVING_ALLOWANCE
+    timeouts (the case of a robot that drives but cannot turn)."""
+    from ssmr_control.law import MOVING_ALLOWANCE
+    from ssmr_control.stabilizer import PROGRESS_FAILED
+
+    p = ControllerParams(progress_timeout=2.5, progress_distance=0.03)
+    text = PROGRESS_FAILED.format(p)
+    assert "progress_distance = 0.03 m" in text and "progress_timeout = 2.5 s" in text
+    assert f"within {MOVING_ALLOWANCE:g} progress_timeouts" in text
