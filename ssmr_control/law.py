@@ -58,8 +58,12 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
   progress for that long: mode FAILED, zero command until a new goal, a reset or a push.
 * ``goal_tolerance`` / ``reengage_tolerance``: a goal checker with hysteresis. Inside the
   first (and slow), the command is zero (holding); pushed outside the second, the law
-  restarts. A schedule that ran out short of the goal (z3 stays out of twice its band) also
-  restarts.
+  restarts. The hold is entered on one sample, which noise or a lag may have put inside a
+  tolerance the robot rests outside, so once at rest it is judged again on the mean pose
+  (:func:`_at_rest`): a mean heading more than ``REST_MARGIN`` tolerances off turns in place
+  to it (mode TURNING, :func:`proportional_turn`) and holds again; a mean position more than
+  ``REST_MARGIN_XY`` off runs the law again. A schedule that ran out short of the goal (z3
+  stays out of twice its band) also restarts.
 * With ``psi0_from_error``, a leg whose robot is farther from its goal than twice the reach
   ``psi2(0)`` fitted at its start (plus the approach radius), or an approach driving away from
   the goal it passed by more than the approach radius, restarts from there: the plan no
@@ -94,10 +98,22 @@ _HOLD_LEAD = 0.1  # s: how far ahead a command is judged when entering the hold
 _ASTRAY = 2.0  # times the fitted reach psi2(0): a leg whose robot is farther off restarts
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
 MOVING_ALLOWANCE = 3.0  #: progress_timeouts of moving, the error not below its best: FAILED
+_REST_SETTLE = 0.1  # s (+ latency): from the zero command to the first pose of the mean at rest
+_REST_WINDOW = 0.25  # s: the mean pose at rest is taken over this long (12 samples at 50 Hz)
+#: Times goal_tolerance[1]: a mean heading at rest farther off turns in place again (a
+#: turn by a few mrad costs little).
+REST_MARGIN = 1.5
+#: Times goal_tolerance[0]: a mean position at rest farther off runs the law again (wider:
+#: a manoeuvre for a few mm costs centimetres of path and seconds).
+REST_MARGIN_XY = 1.75
+_REST_OK = -1  # LawState.outside in HOLDING: the mean at rest was judged inside
+_REST_OFF = -2  # and outside
+_TURN_GAIN = 0.25  # of 1 / (period + latency): proportional_turn's gain (1/s)
 _REVERSAL = 0.15  # s: under accel_max, turn rates the limits stop within this (braking_limits)
 _REVERSAL_V = 0.25  # s: the same for v_x (braking_limits)
 _APPROACH_SHARE = 0.25  # of accel_max's linear limit that the approach brakes with (braking_limits)
 _TURN_SHARE = 0.5  # of accel_max's angular limit that the aligning turn brakes with (turn_command)
+_FAR_TURN = 0.5 * math.pi  # rad: a goal heading this far off the approach's: a last turn in place
 
 
 # -- state -------------------------------------------------------------------------------------
@@ -180,12 +196,12 @@ def approach_radius(c: LawConsts) -> float:
 def _start(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawState:
     """First sample after a restart: the initial rotation if due, the oscillator fit."""
     mode, lgx, lgy, lgth = TRACKING, c.gx, c.gy, c.gth
-    steps = stepwise(c)
     d = math.hypot(c.gx - X, c.gy - Y)
+    # Face the goal, or put it straight behind, whichever turns less.
+    bearing = wrap(math.atan2(c.gy - Y, c.gx - X) - theta)
+    turn = bearing if abs(bearing) <= 0.5 * math.pi else wrap(bearing + math.pi)
+    steps = turns_last(c, theta + turn)
     if c.rotation_tol > 0.0 and d > (c.tol_xy if steps else align_radius(c)):
-        # Face the goal, or put it straight behind, whichever turns less.
-        bearing = wrap(math.atan2(c.gy - Y, c.gx - X) - theta)
-        turn = bearing if abs(bearing) <= 0.5 * math.pi else wrap(bearing + math.pi)
         if abs(turn) > c.rotation_tol:
             mode, lgx, lgy, lgth = ALIGNING, X, Y, theta + turn
         elif steps or (abs(wrap(c.gth - theta - turn)) > c.rotation_tol
@@ -193,7 +209,7 @@ def _start(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> LawSt
             # Facing it already, the goal's heading far off (or in steps): drive there
             # first, then turn (in one sweep the law would swing the robot round on the way).
             mode, lgx, lgy, lgth = APPROACHING, c.gx, c.gy, theta + turn
-    elif steps:
+    elif turns_last(c, theta):
         mode = TURNING  # within goal_tolerance of the goal's position: its heading is left
     return _fit(c, _with(s, mode, lgx, lgy, lgth, False, 0), X, Y, theta)
 
@@ -394,14 +410,27 @@ def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, thet
         yaw = abs(wrap(theta - c.gth))
         if s.mode == HOLDING:
             if dist <= c.re_xy and yaw <= c.re_yaw:
-                return _hold(c, s, prev, period, HOLDING)
-            s = law_reset(c)  # pushed out: start again from here
+                s = _at_rest(c, s, prev, X, Y, theta, period)
+                if s.outside != _REST_OFF:
+                    return _hold(c, s, prev, period, HOLDING)
+                # The mean pose at rest is outside the tolerance (the hold was entered on one
+                # noisy or stale sample): a turn in place if only the heading is off, else
+                # the law again, from here.
+                off_xy = math.hypot(s.fx - c.gx, s.fy - c.gy)
+                s = law_reset(c)
+                if off_xy <= REST_MARGIN_XY * c.tol_xy:
+                    s = _with(s, TURNING, c.gx, c.gy, c.gth, False, 0)
+                    s = _rearm(s)
+                    return _turn(c, s, prev, X, Y, theta, cth, sth, period)
+            else:
+                s = law_reset(c)  # pushed out: start again from here
         elif (dist <= c.tol_xy and yaw <= c.tol_yaw
               and abs(prev.v_x) * _HOLD_LEAD <= c.tol_xy
               and abs(prev.omega) * _HOLD_LEAD <= c.tol_yaw):
             # Inside, and the last command would not carry the robot out of it while it
             # stops (a pose sampled mid-swing is not a stop).
-            return _hold(c, s, prev, period, HOLDING)
+            return _hold(c, _with(s, s.mode, s.lgx, s.lgy, s.lgth, s.fresh, 0), prev, period,
+                         HOLDING)
     if (not s.fresh and c.from_error and (s.mode == TRACKING or s.mode == APPROACHING)
             and (math.hypot(X - s.lgx, Y - s.lgy)
                  > _ASTRAY * (s.g20 + c.e2) + approach_radius(c)
@@ -421,10 +450,14 @@ def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, thet
                      theta)
     elif s.mode == APPROACHING:
         d = math.hypot(X - c.gx, Y - c.gy)
-        if stepwise(c):
-            # The limits would hold the law's turns to a crawl: on to the goal itself,
-            # stopped there, then a turn in place to its heading.
-            if d <= c.tol_xy and abs(prev.v_x) * _HOLD_LEAD <= c.tol_xy:
+        if turns_last(c, s.lgth):
+            # The limits would hold the law's turns to a crawl, or the goal's heading is far
+            # off the approach's: on to the goal itself, stopped there, then a turn in place
+            # to its heading. An approach that stalls short of it within the approach radius
+            # (behind a lag it may shuttle about the goal) turns there.
+            if ((d <= c.tol_xy and abs(prev.v_x) * _HOLD_LEAD <= c.tol_xy)
+                    or (not stepwise(c) and c.prog_t > 0.0 and s.p_e >= 0.5 * c.prog_t
+                        and d <= approach_radius(c))):
                 s = _rearm(_with(s, TURNING, c.gx, c.gy, c.gth, False, 0))
         elif d <= approach_radius(c):
             # There: the law to the goal, heading and all.
@@ -433,6 +466,9 @@ def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, thet
         if abs(wrap(theta - c.gth)) <= c.tol_yaw and abs(prev.omega) * _HOLD_LEAD <= c.tol_yaw:
             # Turned and slow, yet not in the hold: off the goal by more than goal_tolerance
             # (the skid of the turn, noise): the steps again, from here.
+            if not stepwise(c):  # the hold's turn (its mean at rest): judged at rest again
+                return _hold(c, _with(s, s.mode, s.lgx, s.lgy, s.lgth, s.fresh, 0), prev,
+                             period, HOLDING)
             s = _keep_progress(_start(c, law_reset(c), X, Y, theta), s)
     elif c.from_error and c.deadband > 0.0 and _spent(c, s):
         # The schedule has run down to eps with z3 still outside twice its band (the robot
@@ -472,6 +508,16 @@ def stepwise(c: LawConsts) -> bool:
 
 
 @jitable
+def turns_last(c: LawConsts, heading: float) -> bool:
+    """Whether an approach at ``heading`` drives onto the goal and ends with a turn in place
+    (TURNING): in :func:`stepwise`, and with the hold and the initial rotation on where the
+    goal's heading is more than ``_FAR_TURN`` off ``heading``."""
+    if stepwise(c):
+        return True
+    return c.holds and c.rotation_tol > 0.0 and abs(wrap(c.gth - heading)) > _FAR_TURN
+
+
+@jitable
 def turn_command(c: LawConsts, prev: Command, err: float,
                  period: float) -> tuple[float, float]:
     """``(v_x, omega)`` of a rest-to-rest turn by ``err`` (rad) under ``accel_max``: ``omega``
@@ -492,14 +538,37 @@ def turn_command(c: LawConsts, prev: Command, err: float,
 
 
 @jitable
+def proportional_turn(c: LawConsts, prev: Command, err: float,
+                      period: float) -> tuple[float, float]:
+    """``(v_x, omega)`` of a turn in place by ``err`` (rad) where ``accel_max`` does not cap
+    the turns (TURNING out of :func:`stepwise`: the last turn, the hold's): ``omega``
+    ``_TURN_GAIN / (period + latency)`` times ``err``, within ``omega_max`` and ``accel_max``;
+    ``v_x`` ramped to zero. The gain stays bounded at the end, where that of
+    :func:`turn_command`'s ``sqrt(2 a |err|)`` grows without bound: at 45 rad/s^2 it dithers
+    about the end behind the driver's delay (docs/peers.md)."""
+    w = _TURN_GAIN * err / (max(period, 1e-3) + c.lat)
+    if c.omega_max > 0.0:
+        w = min(max(w, -c.omega_max), c.omega_max)
+    if c.acc_w > 0.0:
+        dw = c.acc_w * max(period, 0.0)
+        w = min(max(w, prev.omega - dw), prev.omega + dw)
+    v, _ = ramp_down(c, prev, period)
+    return v, w
+
+
+@jitable
 def _turn(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
           cth: float, sth: float, period: float) -> tuple[LawState, Command]:
-    """The aligning turn under ``accel_max``: a pure rotation to the leg's heading at the
-    limits (:func:`turn_command`) rather than the law's sweep, which the braking caps of
-    :func:`braking_limits` would hold to ``a_omega _REVERSAL``; the oscillator stands still
-    (the approach is fitted afresh when the turn ends)."""
+    """A turn in place to the leg's heading, the oscillator standing still (the next leg is
+    fitted afresh when the turn ends): under capped turns (the aligning turn, and TURNING in
+    steps) a rest-to-rest turn at the limits (:func:`turn_command`) rather than the law's
+    sweep, which the braking caps of :func:`braking_limits` would hold to ``a_omega
+    _REVERSAL``; else (TURNING: the last turn in place, the hold's) :func:`proportional_turn`."""
     th_err = wrap(theta - s.lgth)
-    v, w = turn_command(c, prev, -th_err, period)
+    if s.mode == TURNING and not stepwise(c):
+        v, w = proportional_turn(c, prev, -th_err, period)
+    else:
+        v, w = turn_command(c, prev, -th_err, period)
     x1, x2, x3, _ = to_x_at(X, Y, cth, sth, th_err, s.lgx, s.lgy)  # (21)-(22), for the record
     held = LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, 0.0, 0.0, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, s.outside, s.p_d, s.p_y, s.p_t,
@@ -584,6 +653,33 @@ def _progress(c: LawConsts, s: LawState, X: float, Y: float, theta: float) -> La
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, mode, s.fresh, s.outside, p_d, p_y, p_t, p_e, fx,
                     fy, fth)
+
+
+@jitable
+def _at_rest(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta: float,
+             period: float) -> LawState:
+    """The hold's check of the mean pose at rest: ``outside`` counts the samples since the
+    command reached zero; after ``_REST_SETTLE`` (+ latency) ``(fx, fy, fth)`` is the mean of
+    the poses since, and after ``_REST_WINDOW`` more it is judged: ``_REST_OK`` within
+    ``REST_MARGIN`` times ``goal_tolerance``, else ``_REST_OFF``."""
+    if s.outside < 0 or period <= 0.0 or prev.v_x != 0.0 or prev.omega != 0.0:
+        return s
+    n = s.outside + 1
+    k = n - int(math.ceil((_REST_SETTLE + c.lat) / period))
+    fx, fy, fth = s.fx, s.fy, s.fth
+    if k == 1:
+        fx, fy, fth = X, Y, theta
+    elif k > 1:
+        fx += (X - fx) / k
+        fy += (Y - fy) / k
+        fth += wrap(theta - fth) / k
+    if k >= 1 and k * period >= _REST_WINDOW - 1e-9:
+        off = (math.hypot(fx - c.gx, fy - c.gy) > REST_MARGIN_XY * c.tol_xy
+               or abs(wrap(fth - c.gth)) > REST_MARGIN * c.tol_yaw)
+        n = _REST_OFF if off else _REST_OK
+    return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
+                    s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, n, s.p_d, s.p_y, s.p_t,
+                    s.p_e, fx, fy, fth)
 
 
 @jitable

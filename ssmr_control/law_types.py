@@ -16,7 +16,8 @@ HOLDING = 1  #: inside goal_tolerance: zero command until pushed out of reengage
 ALIGNING = 2  #: the law turns the robot in place to face the goal (initial rotation)
 APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
 FAILED = 4  #: no progress within progress_timeout: zero command until a new goal, a reset or a push
-TURNING = 5  #: under accel_max, at the goal's position: a turn in place to the goal's heading
+TURNING = 5  #: at the goal's position: a turn in place to the goal's heading (in steps under
+#: accel_max, or the hold's, where the mean heading at rest is off)
 MODE_NAMES = ("tracking", "holding", "aligning", "approaching", "failed", "turning")
 
 SCALING_CODES = {"paper": 0, "sqrt": 1, "none": 2}
@@ -80,12 +81,14 @@ class LawState(NamedTuple):
     lgth: float
     mode: int
     fresh: bool  # fit at the next sample (it needs the pose)
-    outside: int  # samples in a row with z3 outside twice its band, the schedule spent
+    outside: int  # samples in a row with z3 outside twice its band, the schedule spent; in
+    # HOLDING the samples at rest so far (< 0: judged, law._at_rest)
     p_d: float  # progress check: distance to the goal at the last progress (m)
     p_y: float  # and the heading error to the leg's heading then (rad)
     p_t: float  # time since the last progress (s); < 0: not armed
     p_e: float  # time since the error last shrank (s): moving alone is progress this long at most
-    fx: float  # the pose where the check failed (the push that ends the failure is from it)
+    fx: float  # the pose the progress check last measured from, or where it failed (the
+    # push that ends the failure is from it); in HOLDING the mean pose at rest
     fy: float
     fth: float
 

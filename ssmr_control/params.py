@@ -55,7 +55,9 @@ CONTROLLER_SPEC = Spec([
           " straight behind) first when its bearing is farther off than this (rad) and it is"
           " farther than reengage_tolerance[0]; 0 = off", lo=0.0, hi=math.pi),
     Param("goal_tolerance", [0.0, 0.0], "[xy (m), yaw (rad)]: hold (command zero) once the"
-          " pose is this close to the goal; [0, 0] = never hold (the paper)",
+          " pose is this close to the goal; judged again on the mean pose at rest, which"
+          " turns in place again if 1.5x the yaw off, and drives again if 1.75x the xy off;"
+          " [0, 0] = never hold (the paper)",
           length=2, lo=0.0, hi=10.0),
     Param("reengage_tolerance", [0.0, 0.0], "[xy (m), yaw (rad)]: leave the hold and restart"
           " when the pose is pushed farther than this from the goal; each > goal_tolerance when"

@@ -16,8 +16,16 @@ import numpy as np
 import pytest
 
 from ssmr_common import jit
-from ssmr_control.law import law_compute, law_reset
-from ssmr_control.law_types import ALIGNING, APPROACHING, HOLDING, IDLE, TRACKING, law_consts
+from ssmr_control.law import law_advance, law_compute, law_reset
+from ssmr_control.law_types import (
+    ALIGNING,
+    APPROACHING,
+    HOLDING,
+    IDLE,
+    TRACKING,
+    TURNING,
+    law_consts,
+)
 from ssmr_control.stabilizer import Stabilizer
 from ssmr_study import closed_loop
 from ssmr_study.experiment import load_params
@@ -136,9 +144,12 @@ def _scenario(goal, start, **overrides):
 def test_minitracker_turns_approaches_turns_and_holds_at_rest():
     ctrl, sim = load_params([MINI])
     rows, modes = _modes(ctrl, sim, 12.0)
-    # The legs in order: the first occurrence of each mode.
-    first = [int(np.argmax(modes == m)) for m in (ALIGNING, APPROACHING, TRACKING, HOLDING)]
-    assert all(np.any(modes == m) for m in (ALIGNING, APPROACHING, TRACKING, HOLDING))
+    # The legs in order: the first occurrence of each mode. The goal's heading is a quarter
+    # turn off the approach's, the bound of law.turns_last: the last leg is the law's
+    # (TRACKING) or a turn in place (TURNING), as the noise of the first pose has it.
+    last = TURNING if np.any(modes == TURNING) else TRACKING
+    first = [int(np.argmax(modes == m)) for m in (ALIGNING, APPROACHING, last, HOLDING)]
+    assert all(np.any(modes == m) for m in (ALIGNING, APPROACHING, last, HOLDING))
     assert first == sorted(first)
     held = modes == HOLDING
     assert held[-1]
@@ -162,16 +173,20 @@ def test_facing_the_goal_with_its_heading_far_off_it_drives_there_then_turns():
     assert path <= 1.1 * d0, (path, d0)
 
 
-def test_a_leg_gone_astray_restarts_and_ends_at_the_goal():
-    # bench_robustness.py's nominal scenario 17, noise seed 0: the last leg (from 4.5 cm, the
-    # heading 1.6 rad off) drifted to 0.57 m from the goal and drove 6.4 m in 25 s; farther
-    # than twice its fitted reach it now starts again, turns, approaches, and settles.
-    goal = [2.0023259168285703, -4.444729514477147, -2.604040667228027]
-    start = [2.7860160203332933, -5.64877411902865, -2.559119132891717]
-    _, modes, path = _scenario(goal, start, **{"ssmr_sim.seed": 0})
-    tracking = np.nonzero(modes == TRACKING)[0]
-    assert np.any(modes[tracking[0]:] == ALIGNING)  # restarted after its first tracking leg
-    assert path < 3.0, path
+def test_a_leg_gone_astray_restarts():
+    # bench_robustness.py's nominal scenario 17, noise seed 0, before the last turn in place:
+    # the last leg (from 4.5 cm, the heading 1.6 rad off) drifted to 0.57 m from the goal and
+    # drove 6.4 m in 25 s. A leg whose robot is farther from its goal than twice the reach
+    # fitted at its start starts again from there (the law alone, no plant).
+    ctrl, _ = load_params([MINI])
+    c = law_consts(ctrl)
+    s, cmd, T = law_reset(c), IDLE, 0.02
+    for _ in range(5):  # 8 mm from the goal, 0.3 rad off its heading: the law's last leg
+        s, cmd = law_compute(c, s, cmd, 0.008, 0.0, 0.3, T)
+        s = law_advance(s, T)
+    assert s.mode == TRACKING
+    s, cmd = law_compute(c, s, cmd, 0.5, 0.3, 0.3, T)  # thrown 0.58 m off
+    assert s.mode == ALIGNING  # started again: a turn to face the goal
 
 
 def test_an_approach_that_passed_the_goal_restarts_and_ends_at_it():
