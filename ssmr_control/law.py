@@ -42,7 +42,10 @@ The extensions, each off by default (the paper's law then runs unchanged, bit fo
   approach radius, toward the goal itself (tracking). Already facing the goal (or away from
   it) with the goal's heading farther off than the tolerance, it starts with the approach.
   The chained form moves a heading change far from the goal along an arc around it; turned
-  first, the rest is a drive and a final turn.
+  first, the rest is a drive and a final turn. With the hold on too, where the goal's
+  heading is more than ``_FAR_TURN`` off the approach's (:func:`turns_last`), the approach
+  ends on the goal itself and a turn in place takes its heading (mode TURNING), as
+  turn-drive-turn does: the law's last leg would swing the robot round the goal.
 * ``z3_deadband``: the z3 loop (33) acts on ``z3`` outside ``[-d, d]`` only (doubled once the
   schedule is spent, where a sweep at amplitude eps would only chatter).
 * ``accel_max``: the command changes by at most ``a T`` per sample; the time scaling slows
@@ -99,7 +102,7 @@ _ASTRAY = 2.0  # times the fitted reach psi2(0): a leg whose robot is farther of
 _PROGRESS_ARM = 0.1  # m: a heading error shrunk by progress_distance / this (rad) is progress
 MOVING_ALLOWANCE = 3.0  #: progress_timeouts of moving, the error not below its best: FAILED
 _REST_SETTLE = 0.1  # s (+ latency): from the zero command to the first pose of the mean at rest
-_REST_WINDOW = 0.25  # s: the mean pose at rest is taken over this long (12 samples at 50 Hz)
+_REST_WINDOW = 0.25  # s: the mean pose at rest is taken over this long (13 samples at 50 Hz)
 #: Times goal_tolerance[1]: a mean heading at rest farther off turns in place again (a
 #: turn by a few mrad costs little).
 REST_MARGIN = 1.5
@@ -661,7 +664,7 @@ def _at_rest(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta
     """The hold's check of the mean pose at rest: ``outside`` counts the samples since the
     command reached zero; after ``_REST_SETTLE`` (+ latency) ``(fx, fy, fth)`` is the mean of
     the poses since, and after ``_REST_WINDOW`` more it is judged: ``_REST_OK`` within
-    ``REST_MARGIN`` times ``goal_tolerance``, else ``_REST_OFF``."""
+    ``REST_MARGIN_XY`` and ``REST_MARGIN`` times ``goal_tolerance``, else ``_REST_OFF``."""
     if s.outside < 0 or period <= 0.0 or prev.v_x != 0.0 or prev.omega != 0.0:
         return s
     n = s.outside + 1

@@ -16,8 +16,8 @@ HOLDING = 1  #: inside goal_tolerance: zero command until pushed out of reengage
 ALIGNING = 2  #: the law turns the robot in place to face the goal (initial rotation)
 APPROACHING = 3  #: the law drives the robot to the goal's position, facing it
 FAILED = 4  #: no progress within progress_timeout: zero command until a new goal, a reset or a push
-TURNING = 5  #: at the goal's position: a turn in place to the goal's heading (in steps under
-#: accel_max, or the hold's, where the mean heading at rest is off)
+TURNING = 5  #: at the goal's position: a turn in place to the goal's heading (the last leg in
+#: steps under accel_max or for a goal heading far off the approach's; the hold's)
 MODE_NAMES = ("tracking", "holding", "aligning", "approaching", "failed", "turning")
 
 SCALING_CODES = {"paper": 0, "sqrt": 1, "none": 2}
