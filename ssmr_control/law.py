@@ -110,7 +110,8 @@ REST_MARGIN = 1.5
 #: a manoeuvre for a few mm costs centimetres of path and seconds).
 REST_MARGIN_XY = 1.75
 _REST_OK = -1  # LawState.outside in HOLDING: the mean at rest was judged inside
-_REST_OFF = -2  # and outside
+_REST_TURN = -2  # its heading outside (its position inside): a turn in place
+_REST_FAR = -3  # its position outside: the law again
 _TURN_GAIN = 0.25  # of 1 / (period + latency): proportional_turn's gain (1/s)
 _REVERSAL = 0.15  # s: under accel_max, turn rates the limits stop within this (braking_limits)
 _REVERSAL_V = 0.25  # s: the same for v_x (braking_limits)
@@ -414,17 +415,15 @@ def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, thet
         if s.mode == HOLDING:
             if dist <= c.re_xy and yaw <= c.re_yaw:
                 s = _at_rest(c, s, prev, X, Y, theta, period)
-                if s.outside != _REST_OFF:
-                    return _hold(c, s, prev, period, HOLDING)
-                # The mean pose at rest is outside the tolerance (the hold was entered on one
+                # The mean pose at rest outside the tolerance (the hold was entered on one
                 # noisy or stale sample): a turn in place if only the heading is off, else
                 # the law again, from here.
-                off_xy = math.hypot(s.fx - c.gx, s.fy - c.gy)
-                s = law_reset(c)
-                if off_xy <= REST_MARGIN_XY * c.tol_xy:
-                    s = _with(s, TURNING, c.gx, c.gy, c.gth, False, 0)
-                    s = _rearm(s)
+                if s.outside == _REST_TURN:
+                    s = _rearm(_with(law_reset(c), TURNING, c.gx, c.gy, c.gth, False, 0))
                     return _turn(c, s, prev, X, Y, theta, cth, sth, period)
+                if s.outside != _REST_FAR:
+                    return _hold(c, s, prev, period, HOLDING)
+                s = law_reset(c)
             else:
                 s = law_reset(c)  # pushed out: start again from here
         elif (dist <= c.tol_xy and yaw <= c.tol_yaw
@@ -432,8 +431,7 @@ def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, thet
               and abs(prev.omega) * _HOLD_LEAD <= c.tol_yaw):
             # Inside, and the last command would not carry the robot out of it while it
             # stops (a pose sampled mid-swing is not a stop).
-            return _hold(c, _with(s, s.mode, s.lgx, s.lgy, s.lgth, s.fresh, 0), prev, period,
-                         HOLDING)
+            return _enter_hold(c, s, prev, period)
     if (not s.fresh and c.from_error and (s.mode == TRACKING or s.mode == APPROACHING)
             and (math.hypot(X - s.lgx, Y - s.lgy)
                  > _ASTRAY * (s.g20 + c.e2) + approach_radius(c)
@@ -470,8 +468,7 @@ def _extended(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, thet
             # Turned and slow, yet not in the hold: off the goal by more than goal_tolerance
             # (the skid of the turn, noise): the steps again, from here.
             if not stepwise(c):  # the hold's turn (its mean at rest): judged at rest again
-                return _hold(c, _with(s, s.mode, s.lgx, s.lgy, s.lgth, s.fresh, 0), prev,
-                             period, HOLDING)
+                return _enter_hold(c, s, prev, period)
             s = _keep_progress(_start(c, law_reset(c), X, Y, theta), s)
     elif c.from_error and c.deadband > 0.0 and _spent(c, s):
         # The schedule has run down to eps with z3 still outside twice its band (the robot
@@ -663,8 +660,9 @@ def _at_rest(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta
              period: float) -> LawState:
     """The hold's check of the mean pose at rest: ``outside`` counts the samples since the
     command reached zero; after ``_REST_SETTLE`` (+ latency) ``(fx, fy, fth)`` is the mean of
-    the poses since, and after ``_REST_WINDOW`` more it is judged: ``_REST_OK`` within
-    ``REST_MARGIN_XY`` and ``REST_MARGIN`` times ``goal_tolerance``, else ``_REST_OFF``."""
+    the poses since, and after ``_REST_WINDOW`` more it is judged: ``_REST_FAR`` beyond
+    ``REST_MARGIN_XY`` times ``goal_tolerance[0]``, else ``_REST_TURN`` beyond ``REST_MARGIN``
+    times ``goal_tolerance[1]``, else ``_REST_OK``."""
     if s.outside < 0 or period <= 0.0 or prev.v_x != 0.0 or prev.omega != 0.0:
         return s
     n = s.outside + 1
@@ -677,12 +675,22 @@ def _at_rest(c: LawConsts, s: LawState, prev: Command, X: float, Y: float, theta
         fy += (Y - fy) / k
         fth += wrap(theta - fth) / k
     if k >= 1 and k * period >= _REST_WINDOW - 1e-9:
-        off = (math.hypot(fx - c.gx, fy - c.gy) > REST_MARGIN_XY * c.tol_xy
-               or abs(wrap(fth - c.gth)) > REST_MARGIN * c.tol_yaw)
-        n = _REST_OFF if off else _REST_OK
+        if math.hypot(fx - c.gx, fy - c.gy) > REST_MARGIN_XY * c.tol_xy:
+            n = _REST_FAR
+        elif abs(wrap(fth - c.gth)) > REST_MARGIN * c.tol_yaw:
+            n = _REST_TURN
+        else:
+            n = _REST_OK
     return LawState(s.xi1, s.xi2, s.tau, s.th_err, s.th_prev, s.has_th, s.rate, s.dtau, s.g10,
                     s.g20, s.lgx, s.lgy, s.lgth, s.mode, s.fresh, n, s.p_d, s.p_y, s.p_t,
                     s.p_e, fx, fy, fth)
+
+
+@jitable
+def _enter_hold(c: LawConsts, s: LawState, prev: Command,
+                period: float) -> tuple[LawState, Command]:
+    """Into the hold: :func:`_hold` with the count at rest of :func:`_at_rest` from zero."""
+    return _hold(c, _with(s, s.mode, s.lgx, s.lgy, s.lgth, s.fresh, 0), prev, period, HOLDING)
 
 
 @jitable
